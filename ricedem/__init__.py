@@ -1,0 +1,1 @@
+"""ricedem package."""

@@ -1,0 +1,134 @@
+"""Plane geometry of kernel outlines: polygon moments, ImageJ's ellipse, Feret.
+
+Pure functions on arrays of (x, y) vertices in pixel units.  Coordinates follow
+ImageJ: pixel (col, row) covers the square [col, col+1) x [row, row+1), so its
+centre is at (col + 0.5, row + 0.5).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def polygon_moments(xy: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """Area, centroid and central second moments (per unit area) of a simple polygon.
+
+    Uses Green's theorem; the vertex order (clockwise or not) does not matter.
+    Returns ``(area, cx, cy, mu20, mu02, mu11)`` with
+    ``mu20 = <(x-cx)^2>``, ``mu02 = <(y-cy)^2>``, ``mu11 = <(x-cx)(y-cy)>``.
+    """
+    p = np.asarray(xy, dtype=float)
+    if p.shape[0] >= 2 and np.allclose(p[0], p[-1]):
+        p = p[:-1]
+    if p.shape[0] < 3:
+        return 0.0, float("nan"), float("nan"), 0.0, 0.0, 0.0
+    # shift to a local origin: keeps the sums well conditioned
+    o = p.mean(axis=0)
+    x = p[:, 0] - o[0]
+    y = p[:, 1] - o[1]
+    x1 = np.roll(x, -1)
+    y1 = np.roll(y, -1)
+    c = x * y1 - x1 * y
+    a2 = c.sum()
+    if a2 == 0:
+        return 0.0, float("nan"), float("nan"), 0.0, 0.0, 0.0
+    area = 0.5 * a2
+    cx = ((x + x1) * c).sum() / (3.0 * a2)
+    cy = ((y + y1) * c).sum() / (3.0 * a2)
+    ixx = ((x * x + x * x1 + x1 * x1) * c).sum() / 12.0
+    iyy = ((y * y + y * y1 + y1 * y1) * c).sum() / 12.0
+    ixy = ((x * y1 + 2 * x * y + 2 * x1 * y1 + x1 * y) * c).sum() / 24.0
+    mu20 = ixx / area - cx * cx
+    mu02 = iyy / area - cy * cy
+    mu11 = ixy / area - cx * cy
+    return abs(area), cx + o[0], cy + o[1], mu20, mu02, mu11
+
+
+def ellipse_imagej(area: float, mu20: float, mu02: float, mu11: float) -> tuple[float, float, float]:
+    """ImageJ's Fit Ellipse: (major, minor, angle_deg).
+
+    Orientation and axis ratio come from the equal-second-moment ellipse
+    (semi-axes 2 sqrt(lambda1), 2 sqrt(lambda2) of the covariance matrix);
+    ImageJ then rescales both axes by one factor so that the ellipse's area
+    equals the particle's area ("equalize areas" in ij.process.EllipseFitter).
+    For an exact ellipse the rescaling factor is 1.  Angle is in degrees,
+    counter-clockwise from the +x axis with y pointing up (ImageJ's convention
+    for images whose y axis points down).
+    """
+    tr = mu20 + mu02
+    d = math.sqrt(max((mu20 - mu02) ** 2 + 4.0 * mu11 * mu11, 0.0))
+    l1 = 0.5 * (tr + d)
+    l2 = 0.5 * (tr - d)
+    if area <= 0 or l1 <= 0:
+        return 0.0, 0.0, 0.0
+    l2 = max(l2, 1e-12 * l1)
+    r = (l1 / l2) ** 0.25
+    base = 2.0 * math.sqrt(area / math.pi)
+    major = base * r
+    minor = base / r
+    theta = 0.5 * math.atan2(2.0 * mu11, mu20 - mu02)  # image frame, y down
+    ang = (-math.degrees(theta)) % 180.0
+    return major, minor, ang
+
+
+def moment_ellipse_axes(mu20: float, mu02: float, mu11: float) -> tuple[float, float]:
+    """Full axes of the equal-second-moment ellipse without ImageJ's area rescaling."""
+    tr = mu20 + mu02
+    d = math.sqrt(max((mu20 - mu02) ** 2 + 4.0 * mu11 * mu11, 0.0))
+    return 4.0 * math.sqrt(max(0.5 * (tr + d), 0.0)), 4.0 * math.sqrt(max(0.5 * (tr - d), 0.0))
+
+
+def convex_hull(xy: np.ndarray) -> np.ndarray:
+    """Convex hull vertices (counter-clockwise), Andrew's monotone chain."""
+    p = np.unique(np.asarray(xy, dtype=float), axis=0)
+    if p.shape[0] < 3:
+        return p
+    order = np.lexsort((p[:, 1], p[:, 0]))
+    p = p[order]
+
+    def half(points):
+        h: list = []
+        for q in points:
+            while len(h) >= 2:
+                ax, ay = h[-2]
+                bx, by = h[-1]
+                if (bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax) <= 0:
+                    h.pop()
+                else:
+                    break
+            h.append((q[0], q[1]))
+        return h
+
+    lower = half(p)
+    upper = half(p[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_area(xy: np.ndarray) -> float:
+    p = np.asarray(xy, dtype=float)
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def feret(xy: np.ndarray) -> tuple[float, float, float]:
+    """(max caliper, min caliper, angle of the max caliper in degrees) of a point set."""
+    h = convex_hull(xy)
+    if h.shape[0] < 2:
+        return 0.0, 0.0, 0.0
+    d = h[:, None, :] - h[None, :, :]
+    d2 = (d ** 2).sum(axis=2)
+    i, j = np.unravel_index(int(np.argmax(d2)), d2.shape)
+    fmax = math.sqrt(d2[i, j])
+    v = h[j] - h[i]
+    ang = (-math.degrees(math.atan2(v[1], v[0]))) % 180.0
+    if h.shape[0] < 3:
+        return fmax, 0.0, ang
+    e = np.roll(h, -1, axis=0) - h
+    le = np.hypot(e[:, 0], e[:, 1])
+    ok = le > 0
+    e, le, base = e[ok], le[ok], h[ok]
+    # distance of every hull vertex from every edge's line
+    cross = np.abs(e[:, None, 0] * (h[None, :, 1] - base[:, None, 1]) - e[:, None, 1] * (h[None, :, 0] - base[:, None, 0]))
+    widths = cross.max(axis=1) / le
+    return fmax, float(widths.min()), ang

@@ -1,0 +1,109 @@
+"""Reading photos and writing result tables.  The only module that touches files."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
+
+
+class ImageReadError(Exception):
+    """A photo that cannot be used; the message is one human-readable line."""
+
+
+def collect_images(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
+    """Expand files and folders into image files.
+
+    Returns ``(images, problems)``: ``problems`` lists ``(path, reason)`` for
+    paths that do not exist or cannot be listed, so that the caller can write
+    an error row for them instead of stopping.
+    """
+    images: list[Path] = []
+    problems: list[tuple[Path, str]] = []
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            try:
+                entries = sorted(p.iterdir())
+            except OSError as exc:
+                problems.append((p, f"cannot list folder: {exc.strerror or exc}"))
+                continue
+            images.extend(e for e in entries if e.is_file() and e.suffix.lower() in IMAGE_SUFFIXES)
+        elif p.is_file():
+            images.append(p)
+        elif p.exists():
+            problems.append((p, "not a regular file or folder"))
+        else:
+            problems.append((p, "no such file or folder"))
+    # keep the order, drop duplicates
+    seen = set()
+    unique = []
+    for im in images:
+        k = os.path.abspath(im)
+        if k not in seen:
+            seen.add(k)
+            unique.append(im)
+    return unique, problems
+
+
+def read_image(path) -> np.ndarray:
+    """Read a photo as an RGB array (EXIF orientation applied).
+
+    8-bit files come back as uint8; 16-bit and float files as float32 rescaled
+    to 0..255 so that every threshold means the same for every file.
+    Raises :class:`ImageReadError` with a one-line reason.
+    """
+    from PIL import Image, ImageOps, UnidentifiedImageError
+
+    p = Path(path)
+    if not os.access(p, os.R_OK):
+        raise ImageReadError("cannot read file (permission denied)" if p.exists() else "no such file")
+    if p.stat().st_size == 0:
+        raise ImageReadError("empty file (0 bytes)")
+    try:
+        with Image.open(p) as im:
+            im.load()
+            im = ImageOps.exif_transpose(im)
+            mode = im.mode
+            if mode in ("I;16", "I;16B", "I;16L", "I"):
+                a = np.asarray(im, dtype=np.float32)
+                a = a * (255.0 / 65535.0) if a.max() > 255 else a
+                arr = np.repeat(a[:, :, None], 3, axis=2)
+            elif mode == "F":
+                a = np.asarray(im, dtype=np.float32)
+                arr = np.repeat(a[:, :, None], 3, axis=2)
+            else:
+                arr = np.asarray(im.convert("RGB"), dtype=np.uint8)
+    except UnidentifiedImageError:
+        raise ImageReadError(f"not an image file that can be decoded (is it really a {p.suffix or 'picture'}?)") from None
+    except OSError as exc:
+        msg = str(exc)
+        if "truncated" in msg.lower():
+            raise ImageReadError("truncated or damaged image file (re-copy it from the camera)") from None
+        raise ImageReadError(f"cannot decode image: {msg}") from None
+    except Exception as exc:  # decoders raise assorted errors on damaged data
+        raise ImageReadError(f"cannot decode image: {type(exc).__name__}: {exc}") from None
+    if arr.ndim != 3 or arr.shape[0] < 8 or arr.shape[1] < 8:
+        raise ImageReadError(f"image too small ({arr.shape[1]}x{arr.shape[0]} px)")
+    return arr
+
+
+def write_json(path, obj) -> None:
+    tmp = Path(str(path) + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n")
+    os.replace(tmp, path)
+
+
+def _json_default(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

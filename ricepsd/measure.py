@@ -1,0 +1,137 @@
+"""Per-object geometry from a grey image and a label mask, sub-pixel or pixel.
+
+Sub-pixel mode (the default) traces the object's outline at the half-way
+level between the local background and the object's own brightness near its
+edge (marching squares on the grey values), then computes area, centroid,
+second moments and calipers from that polygon.  A blurred or anti-aliased edge
+therefore contributes the fraction of the pixel that the object really
+covers, instead of all or nothing as with a thresholded mask.
+
+Pixel mode reproduces ImageJ's Analyze Particles on the mask: moments of the
+pixel squares (each pixel adds 1/12 px^2 to the second moments) and calipers
+over the pixel corners.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from skimage.measure import find_contours
+
+from .geometry import convex_hull, ellipse_imagej, feret, polygon_area, polygon_moments
+
+_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+
+
+@dataclass
+class Outline:
+    x: float           # centroid, px (ImageJ frame: pixel centres at +0.5)
+    y: float
+    area: float        # px^2
+    major: float       # px, ImageJ Fit Ellipse (area-equalised)
+    minor: float
+    angle: float       # deg
+    feret: float       # px, maximum caliper
+    min_feret: float
+    solidity: float
+    polygon: np.ndarray  # (n, 2) x, y in image px
+
+
+def _dilate(m: np.ndarray, r: int) -> np.ndarray:
+    if r <= 0:
+        return m
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    return cv2.dilate(m.view(np.uint8), k).astype(bool)
+
+
+def _from_polygon(poly: np.ndarray, area_override: float | None = None) -> Outline:
+    area, cx, cy, mu20, mu02, mu11 = polygon_moments(poly)
+    if area_override is not None:
+        area = area_override
+    major, minor, ang = ellipse_imagej(area, mu20, mu02, mu11)
+    fmax, fmin, _ = feret(poly)
+    hull = convex_hull(poly)
+    ha = polygon_area(hull) if hull.shape[0] >= 3 else 0.0
+    sol = area / ha if ha > 0 else 1.0
+    return Outline(cx, cy, area, major, minor, ang, fmax, fmin, min(sol, 1.0), poly)
+
+
+def measure_pixels(own: np.ndarray, x0: int, y0: int) -> Outline:
+    """ImageJ-style measurement of a boolean mask (crop whose origin is x0, y0)."""
+    rows, cols = np.nonzero(own)
+    n = rows.size
+    xs = cols + 0.5
+    ys = rows + 0.5
+    cx, cy = xs.mean(), ys.mean()
+    mu20 = ((xs - cx) ** 2).mean() + 1.0 / 12.0
+    mu02 = ((ys - cy) ** 2).mean() + 1.0 / 12.0
+    mu11 = ((xs - cx) * (ys - cy)).mean()
+    major, minor, ang = ellipse_imagej(float(n), mu20, mu02, mu11)
+    # pixel corners of the boundary pixels
+    edge = own & ~cv2.erode(own.view(np.uint8), _K3).astype(bool)
+    er, ec = np.nonzero(edge)
+    corners = np.concatenate([
+        np.stack([ec, er], 1), np.stack([ec + 1, er], 1),
+        np.stack([ec, er + 1], 1), np.stack([ec + 1, er + 1], 1)]).astype(float)
+    fmax, fmin, _ = feret(corners)
+    hull = convex_hull(corners)
+    ha = polygon_area(hull) if hull.shape[0] >= 3 else 0.0
+    sol = n / ha if ha > 0 else 1.0
+    corners[:, 0] += x0
+    corners[:, 1] += y0
+    return Outline(cx + x0, cy + y0, float(n), major, minor, ang, fmax, fmin, min(sol, 1.0),
+                   convex_hull(corners))
+
+
+def edge_levels(gray: np.ndarray, own: np.ndarray, others: np.ndarray, bg_fallback: float,
+                ring: tuple[int, int] = (2, 5), inner: tuple[float, float] = (2.0, 4.5)) -> tuple[float, float]:
+    """Local background level and the object's brightness just inside its edge."""
+    near = _dilate(own, ring[0])
+    far = _dilate(own, ring[1])
+    ring_m = far & ~near & ~_dilate(others, 1)
+    b = float(np.median(gray[ring_m])) if ring_m.sum() >= 8 else float(bg_fallback)
+    dist = cv2.distanceTransform(np.pad(own, 1).view(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    band = (dist >= inner[0]) & (dist < inner[1])
+    if band.sum() < 4:
+        band = dist >= max(dist.max() * 0.5, 0.5)
+    k = float(np.median(gray[band]))
+    return b, k
+
+
+def measure_subpixel(gray: np.ndarray, own: np.ndarray, others: np.ndarray, x0: int, y0: int,
+                     bg_fallback: float, grow: int = 3) -> Outline | None:
+    """Sub-pixel outline measurement of one object.
+
+    ``gray`` is a float crop, ``own`` the object's pixels in it, ``others`` the
+    pixels of any other object in the crop (masked to the background level so
+    the outline cannot run into a neighbour).  Returns None when no closed
+    outline is found (the caller then falls back to pixel measurement).
+    """
+    b, k = edge_levels(gray, own, others, bg_fallback)
+    if not k > b + 1e-3:
+        return None
+    level = 0.5 * (b + k)
+    allowed = _dilate(own, grow) & ~others
+    work = np.where(allowed, gray, b).astype(np.float64)
+    work = np.pad(work, 1, mode="constant", constant_values=b)
+    contours = find_contours(work, level)
+    best = None
+    best_area = 0.0
+    for c in contours:
+        if c.shape[0] < 4 or not np.allclose(c[0], c[-1]):
+            continue
+        a = polygon_area(c)
+        if a > best_area:
+            best, best_area = c, a
+    if best is None:
+        return None
+    poly = np.empty((best.shape[0] - 1, 2))
+    poly[:, 0] = best[:-1, 1] - 1 + 0.5 + x0
+    poly[:, 1] = best[:-1, 0] - 1 + 0.5 + y0
+    return _from_polygon(poly)
+
+
+def measure_polygon(poly: np.ndarray) -> Outline:
+    """Measure an outline given directly as a polygon (x, y in px)."""
+    return _from_polygon(np.asarray(poly, dtype=float))
