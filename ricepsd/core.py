@@ -114,8 +114,10 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
         own = fill_holes(lc == i)
         a, sol, asp, fill = _quick_shape(own)
         info.append((i, (X0, Y0, X1, Y1), own, a, sol, asp, fill))
+    # a whole kernel: the upper part of the convex, elongated objects (broken
+    # kernels and fragments pull a median down; clusters are not convex)
     singles = [t[3] for t in info if t[4] >= 0.9 and t[5] >= 1.5]
-    typical = float(np.median(singles)) if singles else EXPECTED_KERNEL_AREA_MM2 / px2
+    typical = float(np.percentile(singles, 80)) if len(singles) >= 3 else EXPECTED_KERNEL_AREA_MM2 / px2
     half_w = 0.5 * so.kernel_width_mm / mpp * math.sqrt(typical * px2 / EXPECTED_KERNEL_AREA_MM2)
     kid = 0
     for i, (X0, Y0, X1, Y1), own, a, sol, asp, fill in info:
@@ -134,17 +136,17 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
         pieces = [own]
         is_split = False
         clustered = a > so.cluster_area_factor * typical or sol < so.cluster_solidity
+        lc = lab[Y0:Y1, X0:X1]
+        crop = gray[Y0:Y1, X0:X1]
+        foreign = (lc > 0) & (lc != i)
         if clustered and so.split:
-            labels = split_cluster(own, half_w)
-            pieces = _merge_pieces(labels, typical)
+            pieces = _best_partition(own, crop, foreign, float(bg[(Y0 + Y1) // 2, (X0 + X1) // 2]),
+                                     typical, half_w, so)
             is_split = len(pieces) > 1
             if not is_split and a > so.cluster_area_factor * typical:
                 res.n_rejected += 1
                 res.rejected.append("touching kernels that could not be split")
                 continue
-        lc = lab[Y0:Y1, X0:X1]
-        crop = gray[Y0:Y1, X0:X1]
-        foreign = (lc > 0) & (lc != i)
         for pi, piece in enumerate(pieces):
             others = foreign.copy()
             for pj, other in enumerate(pieces):
@@ -167,6 +169,40 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
             })
             res.outlines.append(o.polygon * up)
     return res
+
+
+def _piece_ok(piece: np.ndarray, typical: float) -> bool:
+    a, sol, _, _ = _quick_shape(piece)
+    return 0.3 * typical <= a <= 1.6 * typical and sol >= 0.88
+
+
+def _best_partition(own, crop, foreign, bg_level, typical, half_w, so) -> list[np.ndarray]:
+    """Split a cluster by the method whose pieces look most like kernels.
+
+    Candidates: cuts between the outline's notches (:func:`split_concave`),
+    the distance/brightness watershed (:func:`split_cluster`) and no split at
+    all.  Each piece scores +1 when it has a kernel's area (0.3 to 1.6 typical
+    kernels) and convexity (solidity >= 0.88) and -1 otherwise; the best total
+    wins, ties going to the notch cuts, then to fewer pieces.
+    """
+    from .measure import edge_levels
+    from .segment import split_concave
+
+    def is_cluster(m):
+        a_, sol_, _, _ = _quick_shape(m)
+        return a_ > so.cluster_area_factor * typical or sol_ < so.cluster_solidity
+
+    lv = edge_levels(crop, own, foreign, bg_level)
+    cands = [split_concave(own, half_w, is_cluster),
+             _merge_pieces(split_cluster(own, half_w, crop, lv, min_piece_px=0.15 * typical), typical),
+             [own]]
+    best, best_key = None, None
+    for rank, parts in enumerate(cands):
+        sc = sum(1 if _piece_ok(p_, typical) else -1 for p_ in parts)
+        key = (sc, -rank)
+        if best_key is None or key > best_key:
+            best, best_key = parts, key
+    return best
 
 
 def _merge_pieces(labels: np.ndarray, typical: float) -> list[np.ndarray]:

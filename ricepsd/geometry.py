@@ -80,29 +80,19 @@ def moment_ellipse_axes(mu20: float, mu02: float, mu11: float) -> tuple[float, f
 
 
 def convex_hull(xy: np.ndarray) -> np.ndarray:
-    """Convex hull vertices (counter-clockwise), Andrew's monotone chain."""
-    p = np.unique(np.asarray(xy, dtype=float), axis=0)
+    """Convex hull vertices of a point set (OpenCV's Sklansky algorithm).
+
+    Points are shifted to a local origin first so that OpenCV's float32
+    arithmetic keeps ~1e-5 px precision anywhere in a large photo.
+    """
+    import cv2
+
+    p = np.asarray(xy, dtype=float)
     if p.shape[0] < 3:
         return p
-    order = np.lexsort((p[:, 1], p[:, 0]))
-    p = p[order]
-
-    def half(points):
-        h: list = []
-        for q in points:
-            while len(h) >= 2:
-                ax, ay = h[-2]
-                bx, by = h[-1]
-                if (bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax) <= 0:
-                    h.pop()
-                else:
-                    break
-            h.append((q[0], q[1]))
-        return h
-
-    lower = half(p)
-    upper = half(p[::-1])
-    return np.array(lower[:-1] + upper[:-1])
+    o = p.mean(axis=0)
+    h = cv2.convexHull((p - o).astype(np.float32), returnPoints=False)
+    return p[h.ravel()]
 
 
 def polygon_area(xy: np.ndarray) -> float:

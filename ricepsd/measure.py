@@ -13,6 +13,7 @@ over the pixel corners.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -85,18 +86,47 @@ def measure_pixels(own: np.ndarray, x0: int, y0: int) -> Outline:
 
 
 def edge_levels(gray: np.ndarray, own: np.ndarray, others: np.ndarray, bg_fallback: float,
-                ring: tuple[int, int] = (2, 5), inner: tuple[float, float] = (2.0, 4.5)) -> tuple[float, float]:
-    """Local background level and the object's brightness just inside its edge."""
+                ring: tuple[int, int] = (2, 5), inner_px: float = 1.5) -> tuple[float, float]:
+    """Local background level and the object's brightness just inside its edge.
+
+    The background is the median of a ring 2-5 px outside the object (other
+    objects excluded).  The object level is the median of a 1.5 px band inside
+    its edge, as close to the edge as blur allows: the band starts at
+    ``max(1.5, 1.5 sigma)`` px, with the blur sigma estimated from the edge's
+    steepest gradient (a Gaussian-blurred step of contrast C has a peak slope of
+    C / (sigma sqrt(2 pi))).  Kernels darken towards their rim, so a band deeper
+    inside would read too bright and shrink the outline.
+    """
     near = _dilate(own, ring[0])
     far = _dilate(own, ring[1])
     ring_m = far & ~near & ~_dilate(others, 1)
     b = float(np.median(gray[ring_m])) if ring_m.sum() >= 8 else float(bg_fallback)
     dist = cv2.distanceTransform(np.pad(own, 1).view(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
-    band = (dist >= inner[0]) & (dist < inner[1])
-    if band.sum() < 4:
-        band = dist >= max(dist.max() * 0.5, 0.5)
-    k = float(np.median(gray[band]))
+
+    def band_level(start):
+        band = (dist >= start) & (dist < start + 1.5)
+        if band.sum() < 4:
+            band = dist >= max(dist.max() * 0.5, 0.5)
+        return float(np.median(gray[band]))
+
+    k = band_level(inner_px)
+    if k > b:
+        g = gray.astype(np.float32)
+        gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+        gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+        zone = (dist > 0) & (dist < 3) & ~_dilate(others, 2)
+        if zone.sum() >= 8:
+            gmax = float(np.percentile(np.hypot(gx[zone], gy[zone]), 90))
+            sigma = (k - b) / (gmax * math.sqrt(2 * math.pi)) if gmax > 0 else 0.0
+            start = BLUR_FACTOR * sigma
+            if start > inner_px and start < 0.6 * dist.max():
+                k = band_level(start)
     return b, k
+
+
+# band start in units of the estimated blur sigma (see edge_levels); chosen on
+# synthetic photos with a darker kernel rim, checked by benchmarks/bench_psd_accuracy.py
+BLUR_FACTOR = 1.5
 
 
 def measure_subpixel(gray: np.ndarray, own: np.ndarray, others: np.ndarray, x0: int, y0: int,
