@@ -98,6 +98,9 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     rows: list[dict] = [{"image": str(p), "status": "error", "error": why, "mm_per_px": np.nan,
                          "ref_side_px": np.nan, "n_kernels": 0, "n_edge": 0, "n_debris": 0,
                          "n_rejected": 0, "seconds": 0.0} for p, why in problems]
+    if log is not None:
+        for p, why in problems:
+            log(f"{p}: {why}")
     kernels: list[dict] = []
     outlines: dict = {}
     want = bool(out_dir) and overlays

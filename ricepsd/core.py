@@ -152,11 +152,17 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
             for pj, other in enumerate(pieces):
                 if pj != pi:
                     others |= other
+            # measure in the piece's own box, not the whole cluster's
+            rr, cc = np.nonzero(piece)
+            r0, r1 = max(rr.min() - 6, 0), min(rr.max() + 7, piece.shape[0])
+            c0, c1 = max(cc.min() - 6, 0), min(cc.max() + 7, piece.shape[1])
+            sub, sub_o = piece[r0:r1, c0:c1], others[r0:r1, c0:c1]
             o: Outline | None = None
             if opts.subpixel:
-                o = measure_subpixel(crop, piece, others, X0, Y0, bg_fallback=float(bg[(Y0 + Y1) // 2, (X0 + X1) // 2]))
+                o = measure_subpixel(crop[r0:r1, c0:c1], sub, sub_o, X0 + c0, Y0 + r0,
+                                     bg_fallback=float(bg[(Y0 + Y1) // 2, (X0 + X1) // 2]))
             if o is None:
-                o = measure_pixels(piece, X0, Y0)
+                o = measure_pixels(sub, X0 + c0, Y0 + r0)
             kid += 1
             res.kernels.append({
                 "kernel_id": kid,
@@ -192,12 +198,16 @@ def _best_partition(own, crop, foreign, bg_level, typical, half_w, so) -> list[n
         a_, sol_, _, _ = _quick_shape(m)
         return a_ > so.cluster_area_factor * typical or sol_ < so.cluster_solidity
 
-    lv = edge_levels(crop, own, foreign, bg_level)
-    cands = [split_concave(own, half_w, is_cluster),
-             _merge_pieces(split_cluster(own, half_w, crop, lv, min_piece_px=0.15 * typical), typical),
-             [own]]
+    def watershed_parts():
+        lv = edge_levels(crop, own, foreign, bg_level)
+        return _merge_pieces(split_cluster(own, half_w, crop, lv, min_piece_px=0.15 * typical), typical)
+
+    concave = split_concave(own, half_w, is_cluster, min_piece_px=0.25 * typical)
+    oks = [_piece_ok(p_, typical) for p_ in concave]
+    if len(concave) > 1 and all(oks):
+        return concave  # every piece is a kernel: nothing can score higher
     best, best_key = None, None
-    for rank, parts in enumerate(cands):
+    for rank, parts in enumerate((concave, watershed_parts(), [own])):
         sc = sum(1 if _piece_ok(p_, typical) else -1 for p_ in parts)
         key = (sc, -rank)
         if best_key is None or key > best_key:

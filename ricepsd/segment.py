@@ -184,14 +184,34 @@ def _cut(own: np.ndarray, p, q) -> list[np.ndarray]:
     return [full == v for v in keep]
 
 
-def split_concave(own: np.ndarray, half_width_px: float, is_cluster, depth: int = 0) -> list[np.ndarray]:
+def _solidity(m: np.ndarray) -> float:
+    cnts, _ = cv2.findContours(m.view(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cnts:
+        return 0.0
+    c = max(cnts, key=cv2.contourArea)
+    ha = cv2.contourArea(cv2.convexHull(c)) + 0.5 * cv2.arcLength(cv2.convexHull(c), True) + math.pi
+    return min(float(m.sum()) / ha, 1.0) if ha > 0 else 1.0
+
+
+def _inside(own: np.ndarray, p, q, frac: float = 0.9) -> bool:
+    n = int(max(abs(q[0] - p[0]), abs(q[1] - p[1]))) + 1
+    xs = np.rint(np.linspace(p[0], q[0], n)).astype(int)
+    ys = np.rint(np.linspace(p[1], q[1], n)).astype(int)
+    return bool(own[ys, xs].mean() >= frac)
+
+
+def split_concave(own: np.ndarray, half_width_px: float, is_cluster, min_piece_px: float = 0.0,
+                  depth: int = 0) -> list[np.ndarray]:
     """Recursive split of a cluster at its concavities (the notches where kernels touch).
 
-    The deepest pair of notches is joined by a straight cut when the cut runs
-    inside the object and is short compared with the notches' distance along
-    the outline; with a single notch the cut goes to the nearest outline point
-    across the object.  Each piece that still looks like a cluster
-    (``is_cluster(piece)``) is split again, up to four levels.
+    Every pair of the six deepest notches whose joining segment runs inside the
+    object is tried as a straight cut (and, for each notch, the cut to the
+    nearest outline point across the object); the cut whose two pieces are the
+    most convex (largest mean solidity, each piece at least ``min_piece_px``)
+    wins.  A cut through the middle of a kernel leaves two dented pieces, a cut
+    along the contact between two kernels leaves at least one clean kernel, so
+    convexity picks the contact.  Pieces that still look like clusters are
+    split again, up to five levels.
     """
     if depth > 4 or not is_cluster(own):
         return [own]
@@ -199,38 +219,38 @@ def split_concave(own: np.ndarray, half_width_px: float, is_cluster, depth: int 
     if pts is None or not defects:
         return [own]
     npt = pts.shape[0]
-    best = None
     defects.sort(key=lambda t: -t[1])
     cand = defects[:6]
+    cuts = []
     for a in range(len(cand)):
         ia = cand[a][0]
         for b in range(a + 1, len(cand)):
             ib = cand[b][0]
             arc = min(abs(ia - ib), npt - abs(ia - ib))
-            dist = float(np.hypot(*(pts[ia] - pts[ib])))
-            if arc < 4 or dist > 0.7 * arc:
-                continue
-            score = dist / (cand[a][1] + cand[b][1])
-            if best is None or score < best[0]:
-                best = (score, pts[ia], pts[ib])
-    if best is None:
-        # one notch: cut to the nearest outline point far enough along the outline
-        ia = cand[0][0]
+            if arc >= 4 and np.hypot(*(pts[ia] - pts[ib])) <= 0.7 * arc:
+                cuts.append((pts[ia], pts[ib]))
+        # the shortest cut from this notch across the object
         k = np.arange(npt)
-        arc = np.minimum(np.abs(k - ia), npt - np.abs(k - ia))
-        far = arc > max(4, npt // 6)
-        if not far.any():
-            return [own]
-        d = np.hypot(*(pts[far] - pts[ia]).T)
-        j = int(np.argmin(d))
-        if d[j] > 2.6 * half_width_px:
-            return [own]
-        best = (0.0, pts[ia], pts[far][j])
-    _, p, q = best
-    pieces = _cut(own, p, q)
-    if len(pieces) < 2:
+        arcs = np.minimum(np.abs(k - ia), npt - np.abs(k - ia))
+        far = arcs > max(4, npt // 6)
+        if far.any():
+            d = np.hypot(*(pts[far] - pts[ia]).T)
+            j = int(np.argmin(d))
+            if d[j] <= 2.6 * half_width_px:
+                cuts.append((pts[ia], pts[far][j]))
+    best = None
+    for p, q in cuts:
+        if not _inside(own, p, q):
+            continue
+        pieces = _cut(own, p, q)
+        if len(pieces) < 2 or min(int(x.sum()) for x in pieces) < min_piece_px:
+            continue
+        score = float(np.mean([_solidity(x) for x in pieces]))
+        if best is None or score > best[0]:
+            best = (score, pieces)
+    if best is None:
         return [own]
     out = []
-    for piece in pieces:
-        out.extend(split_concave(piece, half_width_px, is_cluster, depth + 1))
+    for piece in best[1]:
+        out.extend(split_concave(piece, half_width_px, is_cluster, min_piece_px, depth + 1))
     return out
