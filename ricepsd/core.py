@@ -177,9 +177,12 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
     return res
 
 
-def _piece_ok(piece: np.ndarray, typical: float) -> bool:
+def _piece_score(piece: np.ndarray, typical: float) -> float:
+    """+1 for a whole kernel, 0 for a kernel-like fragment (a broken kernel or half a kernel), -1 otherwise."""
     a, sol, _, _ = _quick_shape(piece)
-    return 0.3 * typical <= a <= 1.6 * typical and sol >= 0.88
+    if not (0.3 * typical <= a <= 1.6 * typical and sol >= 0.88):
+        return -1.0
+    return 1.0 if a >= 0.55 * typical else 0.0
 
 
 def _best_partition(own, crop, foreign, bg_level, typical, half_w, so) -> list[np.ndarray]:
@@ -187,9 +190,11 @@ def _best_partition(own, crop, foreign, bg_level, typical, half_w, so) -> list[n
 
     Candidates: cuts between the outline's notches (:func:`split_concave`),
     the distance/brightness watershed (:func:`split_cluster`) and no split at
-    all.  Each piece scores +1 when it has a kernel's area (0.3 to 1.6 typical
-    kernels) and convexity (solidity >= 0.88) and -1 otherwise; the best total
-    wins, ties going to the notch cuts, then to fewer pieces.
+    all.  Each piece scores +1 when it has a whole kernel's area (0.55 to 1.6
+    typical kernels) and convexity (solidity >= 0.88), 0 when it is a
+    convex fragment of 0.3 to 0.55 kernels (a broken kernel, or half of one
+    cut by mistake), and -1 otherwise; the best total wins, ties going to the
+    notch cuts, then to fewer pieces.
     """
     from .measure import edge_levels
     from .segment import split_concave
@@ -202,13 +207,12 @@ def _best_partition(own, crop, foreign, bg_level, typical, half_w, so) -> list[n
         lv = edge_levels(crop, own, foreign, bg_level)
         return _merge_pieces(split_cluster(own, half_w, crop, lv, min_piece_px=0.15 * typical), typical)
 
-    concave = split_concave(own, half_w, is_cluster, min_piece_px=0.25 * typical)
-    oks = [_piece_ok(p_, typical) for p_ in concave]
-    if len(concave) > 1 and all(oks):
+    concave = split_concave(own, half_w, is_cluster, min_piece_px=0.25 * typical, kernel_px=typical)
+    if len(concave) > 1 and all(_piece_score(p_, typical) == 1.0 for p_ in concave):
         return concave  # every piece is a kernel: nothing can score higher
     best, best_key = None, None
     for rank, parts in enumerate((concave, watershed_parts(), [own])):
-        sc = sum(1 if _piece_ok(p_, typical) else -1 for p_ in parts)
+        sc = sum(_piece_score(p_, typical) for p_ in parts)
         key = (sc, -rank)
         if best_key is None or key > best_key:
             best, best_key = parts, key

@@ -201,7 +201,7 @@ def _inside(own: np.ndarray, p, q, frac: float = 0.9) -> bool:
 
 
 def split_concave(own: np.ndarray, half_width_px: float, is_cluster, min_piece_px: float = 0.0,
-                  depth: int = 0) -> list[np.ndarray]:
+                  kernel_px: float = 0.0, depth: int = 0) -> list[np.ndarray]:
     """Recursive split of a cluster at its concavities (the notches where kernels touch).
 
     Every pair of the six deepest notches whose joining segment runs inside the
@@ -245,12 +245,12 @@ def split_concave(own: np.ndarray, half_width_px: float, is_cluster, min_piece_p
         pieces = _cut(own, p, q)
         if len(pieces) < 2 or min(int(x.sum()) for x in pieces) < min_piece_px:
             continue
-        score = float(np.mean([_solidity(x) for x in pieces]))
+        score = float(np.mean([_solidity(x) - (0.3 if x.sum() < 0.55 * kernel_px else 0.0) for x in pieces]))
         if best is None or score > best[0]:
             best = (score, pieces)
     if best is None:
         return [own]
     out = []
     for piece in best[1]:
-        out.extend(split_concave(piece, half_width_px, is_cluster, min_piece_px, depth + 1))
+        out.extend(split_concave(piece, half_width_px, is_cluster, min_piece_px, kernel_px, depth + 1))
     return out

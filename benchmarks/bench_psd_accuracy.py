@@ -1,0 +1,142 @@
+"""ricepsd accuracy and cost against the exact truth of synthetic photos.
+
+Prints two tables and can write them as JSON:
+
+1. accuracy per case (resolution, degradations, clusters, broken kernels,
+   backgrounds): kernels found, median |error| of the major axis (ImageJ's
+   area-equalised ellipse) and of the Feret length, scale error, D10/D30/D60
+   error, seconds per photo;
+2. what accuracy costs in time on a 12-megapixel photo with ~300 kernels:
+   sub-pixel vs pixel measurement, downscaling, splitting on/off.
+
+    python benchmarks/bench_psd_accuracy.py [--json out.json] [--quick]
+
+Single process, one thread for OpenCV, so seconds are per core.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.spatial import cKDTree
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import cv2  # noqa: E402
+
+from ricepsd.core import MeasureOptions, analyze  # noqa: E402
+from ricepsd.distribution import characteristic_sizes  # noqa: E402
+from ricepsd.io import read_image  # noqa: E402
+from ricepsd.segment import SegmentOptions  # noqa: E402
+from ricepsd.synth import make_photo, write_photo  # noqa: E402
+
+cv2.setNumThreads(1)
+
+REAL = dict(illumination=0.3, vignetting=0.3, noise_sd=3.0, blur_px=0.8, jpeg_quality=88)
+CASES = [
+    ("separated 12 px/mm, clean", dict(px_per_mm=12.0)),
+    ("separated 12 px/mm, light+noise+blur+JPEG", dict(px_per_mm=12.0, **REAL)),
+    ("separated 16 px/mm, light+noise+blur+JPEG", dict(px_per_mm=16.0, **REAL)),
+    ("separated 20 px/mm, light+noise+blur+JPEG", dict(px_per_mm=20.0, **REAL)),
+    ("separated 7 px/mm, noise+blur+JPEG", dict(px_per_mm=7.0, noise_sd=3.0, blur_px=0.8, jpeg_quality=88)),
+    ("touching clusters 14 px/mm", dict(px_per_mm=14.0, cluster_fraction=0.5, noise_sd=2.0, blur_px=0.6, jpeg_quality=90)),
+    ("touching clusters 8 px/mm", dict(px_per_mm=8.0, cluster_fraction=0.5, noise_sd=2.0, blur_px=0.6, jpeg_quality=90)),
+    ("broken kernels 30 %, 14 px/mm", dict(px_per_mm=14.0, broken_fraction=0.3, noise_sd=2.0)),
+    ("white on blue paper, shadows, 12 px/mm", dict(px_per_mm=12.0, background="blue_paper", colour="white",
+                                                   shadow=0.5, noise_sd=3.0, jpeg_quality=85)),
+    ("black cloth, coin+cap+label, 12 px/mm", dict(px_per_mm=12.0, background="black_cloth", colour="white",
+                                                  distractors=True, noise_sd=2.0)),
+]
+
+
+def match(k: pd.DataFrame, truth: pd.DataFrame):
+    tr = truth[~truth["touches_border"]].reset_index(drop=True)
+    if len(k) == 0:
+        return k, tr.iloc[:0], len(tr)
+    d, j = cKDTree(k[["x_px", "y_px"]].to_numpy()).query(tr[["x_px", "y_px"]].to_numpy())
+    ok = d < 0.3 * tr["minor_px"].to_numpy()
+    vc = pd.Series(j[ok]).value_counts()
+    ok &= ~np.isin(j, vc[vc > 1].index)
+    return k.iloc[j[ok]].reset_index(drop=True), tr[ok].reset_index(drop=True), int((~ok).sum())
+
+
+def score(photo, opts: MeasureOptions, repeat: int = 1):
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = analyze(photo.image, opts)
+        best = min(best, time.perf_counter() - t0)
+    k = pd.DataFrame(res.kernels)
+    m, t, missed = match(k, photo.truth)
+    n_true = len(t) + missed
+    row = {"found": len(t), "true": n_true, "extra": len(k) - len(t),
+           "major_err_pct": 100 * float(np.median(np.abs(m.major_mm / t.major_ij_mm - 1))) if len(t) else None,
+           "feret_err_pct": 100 * float(np.median(np.abs(m.feret_mm / t.feret_mm - 1))) if len(t) else None,
+           "scale_err_pct": 100 * (res.reference.mm_per_px / photo.meta["mm_per_px"] - 1),
+           "seconds": best}
+    got, want = characteristic_sizes(k.major_mm), characteristic_sizes(t.major_ij_mm)
+    row["D_err_pct_max"] = max(abs(100 * (got[x] / want[x] - 1)) for x in ("D10", "D30", "D60")) \
+        if got["D10"] and want["D10"] else None
+    return row
+
+
+def fmt(v, nd=3):
+    return "-" if v is None else (f"{v:.{nd}f}" if isinstance(v, float) else str(v))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", help="write the tables as JSON here")
+    ap.add_argument("--quick", action="store_true", help="smaller photos (a smoke run)")
+    a = ap.parse_args(argv)
+    size, n = ((1600, 1200), 80) if a.quick else ((2400, 1800), 150)
+    rows = []
+    print(f"{'case':44s} {'found':>9s} {'extra':>5s} {'major%':>7s} {'feret%':>7s} {'scale%':>7s} {'D%max':>6s} {'s/photo':>7s}")
+    for name, kw in CASES:
+        ph = make_photo(size=size, n_kernels=n, seed=101, **kw)
+        r = score(ph, MeasureOptions(), repeat=1)
+        r["case"] = name
+        rows.append(r)
+        print(f"{name:44s} {r['found']:>4d}/{r['true']:<4d} {r['extra']:>5d} {fmt(r['major_err_pct']):>7s} "
+              f"{fmt(r['feret_err_pct']):>7s} {fmt(r['scale_err_pct']):>7s} {fmt(r['D_err_pct_max']):>6s} {r['seconds']:>7.2f}")
+
+    # the cost of accuracy on a 12 MP phone photo with ~300 kernels
+    big = make_photo(size=(4000, 3000), n_kernels=300, px_per_mm=20.0, seed=202, cluster_fraction=0.2,
+                     **REAL)
+    with tempfile.TemporaryDirectory() as td:
+        p = write_photo(big, Path(td) / "big.jpg")
+        t0 = time.perf_counter()
+        rgb = read_image(p)
+        t_read = time.perf_counter() - t0
+    variants = [
+        ("sub-pixel, split (default)", MeasureOptions()),
+        ("pixel (ImageJ-like), split", MeasureOptions(subpixel=False)),
+        ("sub-pixel, no split", MeasureOptions(segment=SegmentOptions(split=False))),
+        ("sub-pixel, downscale 2", MeasureOptions(downscale=2.0)),
+        ("sub-pixel, downscale 3", MeasureOptions(downscale=3.0)),
+        ("pixel, downscale 2", MeasureOptions(subpixel=False, downscale=2.0)),
+    ]
+    cost = []
+    print(f"\n12 MP photo (4000x3000, {len(big.truth)} kernels, 20 px/mm, 20 % in clusters); JPEG decode {t_read:.2f} s")
+    print(f"{'variant':32s} {'found':>9s} {'major%':>7s} {'feret%':>7s} {'s analyse':>9s} {'s end-to-end':>12s}")
+    for name, o in variants:
+        r = score(big, o, repeat=2)
+        r["variant"] = name
+        r["end_to_end_s"] = r["seconds"] + t_read
+        cost.append(r)
+        print(f"{name:32s} {r['found']:>4d}/{r['true']:<4d} {fmt(r['major_err_pct']):>7s} {fmt(r['feret_err_pct']):>7s} "
+              f"{r['seconds']:>9.2f} {r['end_to_end_s']:>12.2f}")
+    if a.json:
+        Path(a.json).write_text(json.dumps({"machine": os.uname().nodename, "cpus": os.cpu_count(),
+                                            "accuracy": rows, "cost": cost, "read_s": t_read}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
