@@ -114,10 +114,16 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
         own = fill_holes(lc == i)
         a, sol, asp, fill = _quick_shape(own)
         info.append((i, (X0, Y0, X1, Y1), own, a, sol, asp, fill))
-    # a whole kernel: the upper part of the convex, elongated objects (broken
-    # kernels and fragments pull a median down; clusters are not convex)
-    singles = [t[3] for t in info if t[4] >= 0.9 and t[5] >= 1.5]
-    typical = float(np.percentile(singles, 80)) if len(singles) >= 3 else EXPECTED_KERNEL_AREA_MM2 / px2
+    # a whole kernel: the upper quartile of the clearly convex objects with a
+    # kernel's elongation (broken kernels and fragments pull a median down;
+    # side-by-side clusters are not convex, end-to-end ones too elongated)
+    singles = [(t[3], t[5]) for t in info if t[4] >= 0.93 and 1.5 <= t[5] <= 5.0]
+    if len(singles) >= 3:
+        typical = float(np.percentile([s_[0] for s_ in singles], 75))
+        typical_aspect = float(np.median([s_[1] for s_ in singles]))
+    else:
+        typical = EXPECTED_KERNEL_AREA_MM2 / px2
+        typical_aspect = 3.0
     half_w = 0.5 * so.kernel_width_mm / mpp * math.sqrt(typical * px2 / EXPECTED_KERNEL_AREA_MM2)
     kid = 0
     for i, (X0, Y0, X1, Y1), own, a, sol, asp, fill in info:
@@ -135,7 +141,9 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
             continue
         pieces = [own]
         is_split = False
-        clustered = a > so.cluster_area_factor * typical or sol < so.cluster_solidity
+        # a cluster: too big, not convex, or far more elongated than a kernel (end to end)
+        clustered = (a > so.cluster_area_factor * typical or sol < so.cluster_solidity
+                     or asp > 1.7 * typical_aspect)
         lc = lab[Y0:Y1, X0:X1]
         crop = gray[Y0:Y1, X0:X1]
         foreign = (lc > 0) & (lc != i)

@@ -20,8 +20,8 @@ class SegmentOptions:
     min_area_mm2: float = 1.0        # smaller bright objects are debris (dust, bran, specks)
     background_mm: float = 12.0      # cell size of the background estimate (lighting varies slower)
     split: bool = True               # split touching kernels
-    cluster_area_factor: float = 1.6  # objects this much larger than a typical kernel are clusters
-    cluster_solidity: float = 0.88   # or this much less convex
+    cluster_area_factor: float = 1.45  # objects this much larger than a typical kernel are clusters
+    cluster_solidity: float = 0.93   # or less convex than this (single kernels: 0.95-0.98)
     max_object_factor: float = 40.0  # larger bright objects are not kernels
     kernel_width_mm: float = 2.2     # used only until the photo's own kernels say otherwise
 
