@@ -68,11 +68,12 @@ def match(k: pd.DataFrame, truth: pd.DataFrame):
 
 
 def score(photo, opts: MeasureOptions, repeat: int = 1):
-    best = float("inf")
+    best = best_cpu = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = analyze(photo.image, opts)
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
     k = pd.DataFrame(res.kernels)
     m, t, missed = match(k, photo.truth)
     n_true = len(t) + missed
@@ -80,7 +81,7 @@ def score(photo, opts: MeasureOptions, repeat: int = 1):
            "major_err_pct": 100 * float(np.median(np.abs(m.major_mm / t.major_ij_mm - 1))) if len(t) else None,
            "feret_err_pct": 100 * float(np.median(np.abs(m.feret_mm / t.feret_mm - 1))) if len(t) else None,
            "scale_err_pct": 100 * (res.reference.mm_per_px / photo.meta["mm_per_px"] - 1),
-           "seconds": best}
+           "seconds": best, "cpu_seconds": best_cpu}
     got, want = characteristic_sizes(k.major_mm), characteristic_sizes(t.major_ij_mm)
     row["D_err_pct_max"] = max(abs(100 * (got[x] / want[x] - 1)) for x in ("D10", "D30", "D60")) \
         if got["D10"] and want["D10"] else None
@@ -112,9 +113,9 @@ def main(argv=None):
                      **REAL)
     with tempfile.TemporaryDirectory() as td:
         p = write_photo(big, Path(td) / "big.jpg")
-        t0 = time.perf_counter()
+        c0 = time.process_time()
         rgb = read_image(p)
-        t_read = time.perf_counter() - t0
+        t_read = time.process_time() - c0
     variants = [
         ("sub-pixel, split (default)", MeasureOptions()),
         ("pixel (ImageJ-like), split", MeasureOptions(subpixel=False)),
@@ -125,14 +126,15 @@ def main(argv=None):
     ]
     cost = []
     print(f"\n12 MP photo (4000x3000, {len(big.truth)} kernels, 20 px/mm, 20 % in clusters); JPEG decode {t_read:.2f} s")
+    print("(seconds are CPU seconds of this process: on a shared machine wall time also counts other jobs)")
     print(f"{'variant':32s} {'found':>9s} {'major%':>7s} {'feret%':>7s} {'s analyse':>9s} {'s end-to-end':>12s}")
     for name, o in variants:
         r = score(big, o, repeat=2)
         r["variant"] = name
-        r["end_to_end_s"] = r["seconds"] + t_read
+        r["end_to_end_s"] = r["cpu_seconds"] + t_read
         cost.append(r)
         print(f"{name:32s} {r['found']:>4d}/{r['true']:<4d} {fmt(r['major_err_pct']):>7s} {fmt(r['feret_err_pct']):>7s} "
-              f"{r['seconds']:>9.2f} {r['end_to_end_s']:>12.2f}")
+              f"{r['cpu_seconds']:>9.2f} {r['end_to_end_s']:>12.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps({"machine": os.uname().nodename, "cpus": os.cpu_count(),
                                             "accuracy": rows, "cost": cost, "read_s": t_read}, indent=2))

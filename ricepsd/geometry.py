@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
 def polygon_moments(xy: np.ndarray) -> tuple[float, float, float, float, float, float]:
@@ -101,24 +102,53 @@ def polygon_area(xy: np.ndarray) -> float:
     return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
+@njit(cache=True)
+def _calipers(h):  # pragma: no cover - compiled
+    n = h.shape[0]
+    best = 0.0
+    bi = 0
+    bj = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = h[j, 0] - h[i, 0]
+            dy = h[j, 1] - h[i, 1]
+            d = dx * dx + dy * dy
+            if d > best:
+                best = d
+                bi = i
+                bj = j
+    wmin = np.inf
+    for i in range(n):
+        k = i + 1 if i + 1 < n else 0
+        ex = h[k, 0] - h[i, 0]
+        ey = h[k, 1] - h[i, 1]
+        le = math.sqrt(ex * ex + ey * ey)
+        if le == 0.0:
+            continue
+        w = 0.0
+        for j in range(n):
+            c = abs(ex * (h[j, 1] - h[i, 1]) - ey * (h[j, 0] - h[i, 0])) / le
+            if c > w:
+                w = c
+        if w < wmin:
+            wmin = w
+    return math.sqrt(best), wmin, bi, bj
+
+
 def feret(xy: np.ndarray) -> tuple[float, float, float]:
-    """(max caliper, min caliper, angle of the max caliper in degrees) of a point set."""
+    """(max caliper, min caliper, angle of the max caliper in degrees) of a point set.
+
+    Exhaustive over the convex hull's vertices (compiled; a kernel outline's
+    hull has a few hundred vertices at most).
+    """
     h = convex_hull(xy)
     if h.shape[0] < 2:
         return 0.0, 0.0, 0.0
-    d = h[:, None, :] - h[None, :, :]
-    d2 = (d ** 2).sum(axis=2)
-    i, j = np.unravel_index(int(np.argmax(d2)), d2.shape)
-    fmax = math.sqrt(d2[i, j])
+    if h.shape[0] < 3:
+        v = h[1] - h[0]
+        return float(np.hypot(*v)), 0.0, (-math.degrees(math.atan2(v[1], v[0]))) % 180.0
+    o = h.mean(axis=0)
+    fmax, fmin, i, j = _calipers(np.ascontiguousarray(h - o))
     v = h[j] - h[i]
     ang = (-math.degrees(math.atan2(v[1], v[0]))) % 180.0
-    if h.shape[0] < 3:
-        return fmax, 0.0, ang
-    e = np.roll(h, -1, axis=0) - h
-    le = np.hypot(e[:, 0], e[:, 1])
-    ok = le > 0
-    e, le, base = e[ok], le[ok], h[ok]
-    # distance of every hull vertex from every edge's line
-    cross = np.abs(e[:, None, 0] * (h[None, :, 1] - base[:, None, 1]) - e[:, None, 1] * (h[None, :, 0] - base[:, None, 0]))
-    widths = cross.max(axis=1) / le
-    return fmax, float(widths.min()), ang
+    return float(fmax), float(fmin), ang
