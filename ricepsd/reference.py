@@ -58,7 +58,10 @@ def _candidates(small: np.ndarray, shape: str):
     if n <= 1:
         return [], 0.0
     areas = stats[1:, cv2.CC_STAT_AREA].astype(float)
-    typical = float(np.median(areas))
+    # the typical object without the largest one (which may be the reference itself)
+    rest = np.sort(areas)[:-1]
+    rest = rest[rest >= 20]
+    typical = float(np.median(rest)) if rest.size else 0.0
     h, w = small.shape
     out = []
     for i in range(1, n):

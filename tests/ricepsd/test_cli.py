@@ -157,3 +157,19 @@ def test_no_traceback_from_the_real_command(tmp_path):
                         str(tmp_path / "o")], capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "x.jpg" in r.stderr
+
+
+@pytest.mark.parametrize("n", [0, 1])
+def test_empty_and_single_kernel_photos_are_well_defined(tmp_path, n):
+    ph = make_photo(px_per_mm=10.0, seed=36, size=(900, 700), n_kernels=n, noise_sd=2.0)
+    write_photo(ph, tmp_path / "p.png")
+    code, out = run_cli(tmp_path / "p.png", "--out", tmp_path / "o", "-q")
+    assert code == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["n_kernels"] == n and s["D10"] is None and s["CU"] is None and s["CC"] is None
+    assert s["std_mm"] is None
+    if n == 0:
+        assert "no kernels measured" in s["notes"] and s["mode_center_mm"] is None
+    else:
+        assert s["mean_mm"] == pytest.approx(ph.truth.major_ij_mm.iloc[0], rel=0.005)
+        assert any("D10 undefined: 1 kernel(s)" in x for x in s["notes"])
