@@ -1,0 +1,406 @@
+"""DEM results: read and check ``ricedem`` run and sweep folders, or run the default mill.
+
+I/O only (plus the straight-line fit of the rates over speed).  A run folder
+holds the files of CONTRACTS.md (``summary.json`` with ``format_version``,
+``regions.csv``, ``porosity.csv``, ``timeseries.csv``, ``velocity_pdf.csv``,
+``grain_wear.csv``); a sweep folder holds ``sweep.json`` and one run folder
+per speed.  :func:`check_dem_dirs` is the fast check that runs before any
+long work.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import InputError
+
+SUPPORTED_FORMAT_VERSIONS = (1,)
+DEFAULT_SCENE = "vertical-mill"
+K_SEED = 0.04
+BREAKAGE_SPEED = 10.0
+RUN_FILES = {
+    "regions.csv": ("region", "contact_type", "contact_number", "mean_normal_force_N",
+                    "mean_sliding_distance_m", "abrasion_rate_g_s"),
+    "porosity.csv": ("region", "porosity"),
+    "timeseries.csv": ("t", "mean_speed_m_s", "n_contacts"),
+    "velocity_pdf.csv": ("v_m_s", "density"),
+    "grain_wear.csv": ("grain", "volume_rate_m3_s"),
+}
+_ERR_KEYS = ("abrasion_rate_g_s_err", "abrasion_rate_err_g_s", "abrasion_rate_uncertainty_g_s",
+             "abrasion_rate_sem_g_s", "abrasion_rate_std_g_s", "abrasion_rate_sd_g_s")
+_FIX = "pass the --out folder of `ricedem simulate` or `ricedem sweep`"
+
+
+@dataclass
+class DemRun:
+    path: Path
+    summary: dict
+    regions: pd.DataFrame
+    porosity: pd.DataFrame
+    timeseries: pd.DataFrame
+    velocity_pdf: pd.DataFrame
+    grain_wear: pd.DataFrame
+    regions_err: pd.DataFrame | None = None   # optional regions_err.csv (one standard error per value)
+
+    @property
+    def rpm(self) -> float:
+        return float(self.summary["rpm"])
+
+    @property
+    def rate(self) -> dict:
+        return {k: float(v) for k, v in self.summary["abrasion_rate_g_s"].items() if _num(v)}
+
+    @property
+    def rate_err(self) -> dict:
+        """One standard error per rate (total, pp, pr, ps) where the run gives one."""
+        s = self.summary
+        cand = [s.get(k) for k in _ERR_KEYS]
+        unc = s.get("uncertainties") or s.get("uncertainty") or {}
+        if isinstance(unc, dict):
+            cand.append(unc.get("abrasion_rate_g_s"))
+        for c in cand:
+            if isinstance(c, dict):
+                return {k: float(v) for k, v in c.items() if _num(v)}
+            if _num(c):
+                return {"total": float(c)}
+        return {}
+
+    @property
+    def k_archard(self) -> float:
+        s = self.summary
+        for key in ("archard_K", "K", "wear_coefficient"):
+            if _num(s.get(key)):
+                return float(s[key])
+        arch = s.get("archard")
+        if isinstance(arch, dict) and _num(arch.get("K")):
+            return float(arch["K"])
+        return K_SEED
+
+    def impact_counts(self) -> tuple[float | None, float | None]:
+        s = self.summary
+        share = None
+        for key in ("share_contacts_above_breakage", "share_above_breakage", "impact_share", "share_above_10_m_s", "breakage_share"):
+            if _num(s.get(key)):
+                share = float(s[key])
+                break
+        n = None
+        for key in ("n_contacts_sampled", "n_velocity_samples", "velocity_samples"):
+            if _num(s.get(key)):
+                n = float(s[key])
+                break
+        return share, n
+
+
+@dataclass
+class DemSet:
+    runs: list
+    sweep: dict | None = None
+    source: str = ""
+    notes: list = field(default_factory=list)
+
+    @property
+    def rpms(self) -> np.ndarray:
+        return np.array([r.rpm for r in self.runs])
+
+    def nearest(self, rpm: float) -> DemRun:
+        return self.runs[int(np.argmin(np.abs(self.rpms - rpm)))]
+
+    def fit(self, key: str = "total"):
+        """Eq. (7) fitted to the runs (ricedem.stats.fit_line), or None with < 2 speeds."""
+        x = self.rpms
+        if len(np.unique(x)) < 2:
+            return None
+        y = np.array([r.rate.get(key, np.nan) for r in self.runs])
+        err = np.array([r.rate_err.get(key, np.nan) for r in self.runs])
+        return fit_line(x, y, err if np.all(np.isfinite(err) & (err > 0)) else None)
+
+    def rate_at(self, rpm: float) -> tuple[float, float | None, str]:
+        """DEM total abrasion rate at ``rpm`` (g/s), its standard error and how it was obtained."""
+        near = self.nearest(rpm)
+        if abs(near.rpm - rpm) < 0.5:
+            return near.rate["total"], near.rate_err.get("total"), f"DEM run at {near.rpm:g} rpm"
+        f = self.fit()
+        if f is not None:
+            var = f.cov[0][0] * rpm ** 2 + 2 * f.cov[0][1] * rpm + f.cov[1][1]
+            sd = math.sqrt(var) if math.isfinite(var) and var >= 0 else None
+            return float(f.predict(rpm)), sd, f"Eq. (7) fitted to {len(self.runs)} runs, at {rpm:g} rpm"
+        return near.rate["total"], near.rate_err.get("total"), \
+            f"only DEM run, at {near.rpm:g} rpm (the experiment ran at {rpm:g} rpm)"
+
+
+@dataclass(frozen=True)
+class LineFit:
+    p1: float
+    p2: float
+    r2: float
+    cov: tuple
+
+    def predict(self, n):
+        return self.p1 * np.asarray(n, dtype=float) + self.p2
+
+
+def fit_line(x, y, sigma=None) -> LineFit:
+    """Least-squares ``y = p1 x + p2`` (weighted when ``sigma`` is given) with R^2 and covariance."""
+    try:  # the DEM's own fit, so report and sweep.json agree
+        from ricedem.stats.fit import fit_line as _fl
+        f = _fl(x, y, sigma)
+        return LineFit(f.p1, f.p2, f.r2, f.cov)
+    except ImportError:
+        pass
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    a = np.column_stack([x, np.ones_like(x)])
+    w = np.ones_like(x) if sigma is None else 1.0 / np.asarray(sigma, float) ** 2
+    cov0 = np.linalg.inv(a.T @ (a * w[:, None]))
+    p = cov0 @ ((a * w[:, None]).T @ y)
+    res = y - a @ p
+    ss_tot = float(((y - y.mean()) ** 2).sum())
+    r2 = 1 - float(res @ res) / ss_tot if ss_tot > 0 else float("nan")
+    if sigma is not None:
+        cov = cov0
+    elif len(x) > 2:
+        cov = cov0 * float(res @ res) / (len(x) - 2)
+    else:
+        cov = np.full((2, 2), np.nan)
+    return LineFit(float(p[0]), float(p[1]), r2, tuple(map(tuple, cov.tolist())))
+
+
+def _num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _read_json(path: Path, what: str) -> dict:
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{what} {path}: not valid JSON ({str(exc).splitlines()[0]}); {_FIX}") from None
+    if not isinstance(d, dict):
+        raise InputError(f"{what} {path}: not a JSON object; {_FIX}")
+    return d
+
+
+def check_run_dir(path: Path, what: str = "--dem") -> dict:
+    """Check one run folder's files, version and keys; returns its summary."""
+    summ = path / "summary.json"
+    if not summ.is_file():
+        raise InputError(f"{what} {path}: not a ricedem run folder (no summary.json); {_FIX}")
+    s = _read_json(summ, what)
+    fv = s.get("format_version")
+    if fv is None:
+        raise InputError(f"{what} {summ}: no format_version, so not written by a compatible ricedem "
+                         f"(this ricemill reads format {', '.join(map(str, SUPPORTED_FORMAT_VERSIONS))}); "
+                         "rerun `ricedem simulate`")
+    if fv not in SUPPORTED_FORMAT_VERSIONS:
+        raise InputError(f"{what} {summ}: format_version {fv} is not supported (this ricemill reads "
+                         f"{', '.join(map(str, SUPPORTED_FORMAT_VERSIONS))}); rerun it with a matching "
+                         "ricedem or upgrade ricemill")
+    rate = s.get("abrasion_rate_g_s")
+    if not isinstance(rate, dict) or not _num(rate.get("total")):
+        raise InputError(f"{what} {summ}: no abrasion_rate_g_s.total, so not a mill run; "
+                         "simulate the vertical-mill scene")
+    if not _num(s.get("rpm")):
+        raise InputError(f"{what} {summ}: no rpm; {_FIX}")
+    missing = [f for f in RUN_FILES if not (path / f).is_file()]
+    if missing:
+        raise InputError(f"{what} {path}: missing {', '.join(missing)}; the run is incomplete, rerun it")
+    for name, cols in RUN_FILES.items():
+        try:
+            header = pd.read_csv(path / name, nrows=0).columns
+        except Exception:
+            raise InputError(f"{what} {path / name}: not a readable CSV; rerun the simulation") from None
+        lack = [c for c in cols if c not in header]
+        if lack:
+            raise InputError(f"{what} {path / name}: missing column(s) {', '.join(lack)}; "
+                             "written by an incompatible ricedem, rerun it")
+    return s
+
+
+def check_dem_dirs(paths) -> list[Path]:
+    """Expand sweep folders and check every run folder; returns the run folders."""
+    runs: list[Path] = []
+    for p in map(Path, paths):
+        if not p.is_dir():
+            raise InputError(f"--dem {p}: no such folder; {_FIX}")
+        if (p / "sweep.json").is_file() and not (p / "summary.json").is_file():
+            sw = _read_json(p / "sweep.json", "--dem")
+            fv = sw.get("format_version", 1)
+            if fv not in SUPPORTED_FORMAT_VERSIONS:
+                raise InputError(f"--dem {p / 'sweep.json'}: format_version {fv} is not supported (this ricemill "
+                                 f"reads {', '.join(map(str, SUPPORTED_FORMAT_VERSIONS))}); rerun `ricedem sweep`")
+            sub = sorted(d for d in p.iterdir() if d.is_dir() and (d / "summary.json").is_file())
+            if not sub:
+                raise InputError(f"--dem {p}: sweep.json but no run folders with summary.json inside; "
+                                 "rerun `ricedem sweep`")
+            rpm = sw.get("rpm")
+            if isinstance(rpm, list) and len(rpm) != len(sub):
+                raise InputError(f"--dem {p}: sweep.json lists {len(rpm)} speeds but {len(sub)} run folders "
+                                 "are inside; rerun `ricedem sweep`")
+            for d in sub:
+                check_run_dir(d)
+            runs += sub
+        else:
+            check_run_dir(p)
+            runs.append(p)
+    return runs
+
+
+def load_run(path: Path) -> DemRun:
+    s = check_run_dir(path)
+    t = {name: pd.read_csv(path / name) for name in RUN_FILES}
+    err = None
+    if (path / "regions_err.csv").is_file():
+        try:
+            err = pd.read_csv(path / "regions_err.csv")
+        except Exception:
+            err = None
+    return DemRun(path, s, t["regions.csv"], t["porosity.csv"], t["timeseries.csv"], t["velocity_pdf.csv"],
+                  t["grain_wear.csv"], err)
+
+
+def load_dem(paths, source: str | None = None) -> DemSet:
+    source = source or "--dem " + " ".join(map(str, paths))
+    run_dirs = check_dem_dirs(paths)
+    runs = sorted((load_run(d) for d in run_dirs), key=lambda r: r.rpm)
+    sweep = None
+    for p in map(Path, paths):
+        if (p / "sweep.json").is_file():
+            sweep = _read_json(p / "sweep.json", "--dem")
+    return DemSet(runs, sweep, source)
+
+
+# ------------------------------------------------------------ default run
+
+def _scene_fingerprint(scene: str) -> str:
+    h = hashlib.sha256(scene.encode())
+    try:
+        import ricedem
+        root = Path(ricedem.__file__).parent
+        for f in sorted(root.rglob(f"{scene}*.toml")):
+            h.update(f.read_bytes())
+    except ImportError:
+        pass
+    return h.hexdigest()[:12]
+
+
+def ricemill_version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("ricemill")
+    except Exception:
+        return "unknown"
+
+
+def default_cache_root() -> Path:
+    env = os.environ.get("RICEMILL_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "ricemill"
+
+
+def cache_dir_for(cache_root: Path, scene: str = DEFAULT_SCENE) -> Path:
+    return Path(cache_root) / "dem" / f"{scene}-v{ricemill_version()}-{_scene_fingerprint(scene)}"
+
+
+def ricedem_command() -> list[str]:
+    exe = shutil.which("ricedem", path=str(Path(sys.executable).parent)) or shutil.which("ricedem")
+    if exe:
+        return [exe]
+    return [sys.executable, "-c", "import sys; from ricedem.cli import main; sys.exit(main())"]
+
+
+def _run_streaming(cmd, timeout_s, log, log_file):
+    """Run ``cmd``, passing its output lines to ``log`` and ``log_file``.
+
+    Returns (exit status or None if it could not start, output lines, timed out).
+    """
+    import threading
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                start_new_session=True)
+    except OSError as exc:
+        return None, [str(exc)], False
+    lines: list[str] = []
+    fh = open(log_file, "w") if log_file is not None else None
+    if fh:
+        fh.write(f"$ {' '.join(cmd)}\n")
+    fired = threading.Event()
+
+    def _kill():  # the process group we started, nothing else
+        fired.set()
+        try:
+            os.killpg(proc.pid, 9)
+        except OSError:
+            pass
+
+    timer = threading.Timer(timeout_s, _kill)
+    timer.start()
+    try:
+        for line in proc.stdout:
+            line = line.rstrip("\n")
+            lines.append(line)
+            if fh:
+                fh.write(line + "\n")
+                fh.flush()
+            if line.strip():
+                log(f"  ricedem: {line.strip()[:160]}")
+        rc = proc.wait()
+    finally:
+        timer.cancel()
+        timed_out = fired.is_set()
+        if fh:
+            fh.write(f"# exit {proc.returncode}\n")
+            fh.close()
+    return rc, lines, timed_out
+
+
+def run_default(cache_root: Path, *, timeout_s: float = 1800, log=print, log_file: Path | None = None):
+    """The default mill run, reused from the cache when the scene and version match.
+
+    Returns ``(DemSet | None, reason)``; the reason says why it is missing.
+    """
+    target = cache_dir_for(cache_root)
+    if (target / "summary.json").is_file():
+        try:
+            ds = load_dem([target], source=f"cached default run {target}")
+            return ds, ""
+        except InputError as exc:
+            log(f"ricemill: cached DEM run unusable ({exc}); running it again")
+            shutil.rmtree(target, ignore_errors=True)
+    tmp = target.with_name(target.name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    cmd = ricedem_command() + ["simulate", "--out", str(tmp)]
+    log(f"ricemill: running the DEM ({' '.join(cmd[-3:])}); cached afterwards in {target}")
+    t0 = time.time()
+    rc, lines, timed_out = _run_streaming(cmd, timeout_s, log, log_file)
+    if timed_out:
+        shutil.rmtree(tmp, ignore_errors=True)
+        return None, f"`ricedem simulate` ran past {timeout_s:g} s (--dem-timeout)"
+    if rc is None:
+        return None, f"`ricedem` could not start ({lines[-1] if lines else 'unknown error'})"
+    if rc != 0:
+        shutil.rmtree(tmp, ignore_errors=True)
+        last = [ln for ln in lines if ln.strip()]
+        why = (last[-1].strip() if last else f"exit {rc}")[:200].rstrip(".")
+        return None, f"`ricedem simulate` failed: {why}"
+    try:
+        check_run_dir(tmp, "ricedem simulate --out")
+    except InputError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        return None, f"`ricedem simulate` wrote an unusable run ({exc})"
+    if target.exists():
+        shutil.rmtree(target, ignore_errors=True)
+    os.replace(tmp, target)
+    return load_dem([target], source=f"default run {target} ({time.time() - t0:.0f} s)"), ""

@@ -1,0 +1,5 @@
+"""Engine: neighbour lists, kernels assembled from the scene's effects, integrator, run loop."""
+from .errors import InstabilityError, TimeStepError
+from .simulation import ContactSample, Simulation, WallInfo
+
+__all__ = ["Simulation", "ContactSample", "WallInfo", "InstabilityError", "TimeStepError"]

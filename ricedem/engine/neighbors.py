@@ -1,0 +1,342 @@
+"""Cell lists (counting sort) and Verlet lists for sphere pairs and sphere-wall candidates.
+
+Pairs are stored once (i < j) in CSR form by i (`pstart`, `pj`) plus a transposed index by j
+(`tstart`, `tlist`) so that forces can be gathered per sphere without write conflicts.
+Lists are rebuilt when the largest sphere displacement since the last build exceeds half the
+skin (or, for walls, when sphere + wall displacement exceed the skin); contact history is carried
+over from the old lists by matching (i, j) and (wall, element).
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+W_PLANE, W_CYL, W_MESH = 0, 1, 2
+
+
+@njit(cache=True)
+def cell_sort(spos, sact, lo, inv_h, nx, ny, nz):
+    S = spos.shape[0]
+    C = nx * ny * nz
+    cell = np.empty(S, np.int64)
+    count = np.zeros(C + 1, np.int64)
+    for s in range(S):
+        if not sact[s]:
+            cell[s] = -1
+            continue
+        ix = int((spos[s, 0] - lo[0]) * inv_h)
+        iy = int((spos[s, 1] - lo[1]) * inv_h)
+        iz = int((spos[s, 2] - lo[2]) * inv_h)
+        ix = min(max(ix, 0), nx - 1)
+        iy = min(max(iy, 0), ny - 1)
+        iz = min(max(iz, 0), nz - 1)
+        c = (iz * ny + iy) * nx + ix
+        cell[s] = c
+        count[c + 1] += 1
+    for c in range(C):
+        count[c + 1] += count[c]
+    start = count.copy()
+    order = np.empty(count[C], np.int64)
+    fill = count[:C].copy()
+    for s in range(S):
+        c = cell[s]
+        if c >= 0:
+            order[fill[c]] = s
+            fill[c] += 1
+    return cell, start, order
+
+
+@njit(parallel=True, cache=True)
+def count_pairs(spos, srad, sbody, cell, cstart, order, nx, ny, nz, skin, counts):
+    S = spos.shape[0]
+    for i in prange(S):
+        n = 0
+        c = cell[i]
+        if c >= 0:
+            ix = c % nx
+            iy = (c // nx) % ny
+            iz = c // (nx * ny)
+            for dz in range(-1, 2):
+                jz = iz + dz
+                if jz < 0 or jz >= nz:
+                    continue
+                for dy in range(-1, 2):
+                    jy = iy + dy
+                    if jy < 0 or jy >= ny:
+                        continue
+                    for dx in range(-1, 2):
+                        jx = ix + dx
+                        if jx < 0 or jx >= nx:
+                            continue
+                        cc = (jz * ny + jy) * nx + jx
+                        for q in range(cstart[cc], cstart[cc + 1]):
+                            j = order[q]
+                            if j <= i or sbody[j] == sbody[i]:
+                                continue
+                            ex = spos[j, 0] - spos[i, 0]
+                            ey = spos[j, 1] - spos[i, 1]
+                            ez = spos[j, 2] - spos[i, 2]
+                            cut = srad[i] + srad[j] + skin
+                            if ex * ex + ey * ey + ez * ez < cut * cut:
+                                n += 1
+        counts[i] = n
+
+
+@njit(parallel=True, cache=True)
+def fill_pairs(spos, srad, sbody, cell, cstart, order, nx, ny, nz, skin, pstart, pi, pj):
+    S = spos.shape[0]
+    for i in prange(S):
+        k = pstart[i]
+        c = cell[i]
+        if c < 0:
+            continue
+        ix = c % nx
+        iy = (c // nx) % ny
+        iz = c // (nx * ny)
+        for dz in range(-1, 2):
+            jz = iz + dz
+            if jz < 0 or jz >= nz:
+                continue
+            for dy in range(-1, 2):
+                jy = iy + dy
+                if jy < 0 or jy >= ny:
+                    continue
+                for dx in range(-1, 2):
+                    jx = ix + dx
+                    if jx < 0 or jx >= nx:
+                        continue
+                    cc = (jz * ny + jy) * nx + jx
+                    for q in range(cstart[cc], cstart[cc + 1]):
+                        j = order[q]
+                        if j <= i or sbody[j] == sbody[i]:
+                            continue
+                        ex = spos[j, 0] - spos[i, 0]
+                        ey = spos[j, 1] - spos[i, 1]
+                        ez = spos[j, 2] - spos[i, 2]
+                        cut = srad[i] + srad[j] + skin
+                        if ex * ex + ey * ey + ez * ez < cut * cut:
+                            pi[k] = i
+                            pj[k] = j
+                            k += 1
+
+
+@njit(cache=True)
+def transpose(pj, S):
+    P = pj.shape[0]
+    tstart = np.zeros(S + 1, np.int64)
+    for k in range(P):
+        tstart[pj[k] + 1] += 1
+    for s in range(S):
+        tstart[s + 1] += tstart[s]
+    fill = tstart[:S].copy()
+    tlist = np.empty(P, np.int64)
+    for k in range(P):
+        j = pj[k]
+        tlist[fill[j]] = k
+        fill[j] += 1
+    return tstart, tlist
+
+
+@njit(parallel=True, cache=True)
+def transfer_pairs(old_pstart, old_pj, old_hist, pstart, pj, hist, reset):
+    S = pstart.shape[0] - 1
+    for i in prange(S):
+        for k in range(pstart[i], pstart[i + 1]):
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
+            if reset[i] or reset[pj[k]]:
+                continue
+            j = pj[k]
+            for q in range(old_pstart[i], old_pstart[i + 1]):
+                if old_pj[q] == j:
+                    hist[k, 0] = old_hist[q, 0]
+                    hist[k, 1] = old_hist[q, 1]
+                    hist[k, 2] = old_hist[q, 2]
+                    break
+
+
+@njit(cache=True)
+def bin_triangles(tri_v, lo, inv_h, nx, ny, nz, margin):
+    """Cell -> triangle lists; each triangle goes to every cell its AABB (+margin) touches."""
+    T = tri_v.shape[0]
+    C = nx * ny * nz
+    count = np.zeros(C + 1, np.int64)
+    rng = np.empty((T, 6), np.int64)
+    for t in range(T):
+        for d in range(3):
+            mn = min(tri_v[t, 0, d], tri_v[t, 1, d], tri_v[t, 2, d]) - margin
+            mx = max(tri_v[t, 0, d], tri_v[t, 1, d], tri_v[t, 2, d]) + margin
+            n = nx if d == 0 else (ny if d == 1 else nz)
+            a = int(math.floor((mn - lo[d]) * inv_h))
+            b = int(math.floor((mx - lo[d]) * inv_h))
+            rng[t, 2 * d] = min(max(a, 0), n - 1)
+            rng[t, 2 * d + 1] = min(max(b, 0), n - 1)
+        for iz in range(rng[t, 4], rng[t, 5] + 1):
+            for iy in range(rng[t, 2], rng[t, 3] + 1):
+                for ix in range(rng[t, 0], rng[t, 1] + 1):
+                    count[(iz * ny + iy) * nx + ix + 1] += 1
+    for c in range(C):
+        count[c + 1] += count[c]
+    fill = count[:C].copy()
+    lst = np.empty(count[C], np.int64)
+    for t in range(T):
+        for iz in range(rng[t, 4], rng[t, 5] + 1):
+            for iy in range(rng[t, 2], rng[t, 3] + 1):
+                for ix in range(rng[t, 0], rng[t, 1] + 1):
+                    c = (iz * ny + iy) * nx + ix
+                    lst[fill[c]] = t
+                    fill[c] += 1
+    return count, lst
+
+
+@njit(inline="always", cache=True)
+def _tri_dist2(px, py, pz, tri_v, t):
+    # squared distance point-triangle (same regions as kernels.closest_on_triangle)
+    ax = tri_v[t, 0, 0]
+    ay = tri_v[t, 0, 1]
+    az = tri_v[t, 0, 2]
+    abx = tri_v[t, 1, 0] - ax
+    aby = tri_v[t, 1, 1] - ay
+    abz = tri_v[t, 1, 2] - az
+    acx = tri_v[t, 2, 0] - ax
+    acy = tri_v[t, 2, 1] - ay
+    acz = tri_v[t, 2, 2] - az
+    apx = px - ax
+    apy = py - ay
+    apz = pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    qx = ax
+    qy = ay
+    qz = az
+    done = False
+    if d1 <= 0.0 and d2 <= 0.0:
+        done = True
+    if not done:
+        bpx = px - tri_v[t, 1, 0]
+        bpy = py - tri_v[t, 1, 1]
+        bpz = pz - tri_v[t, 1, 2]
+        d3 = abx * bpx + aby * bpy + abz * bpz
+        d4 = acx * bpx + acy * bpy + acz * bpz
+        cpx = px - tri_v[t, 2, 0]
+        cpy = py - tri_v[t, 2, 1]
+        cpz = pz - tri_v[t, 2, 2]
+        d5 = abx * cpx + aby * cpy + abz * cpz
+        d6 = acx * cpx + acy * cpy + acz * cpz
+        vc = d1 * d4 - d3 * d2
+        vb = d5 * d2 - d1 * d6
+        va = d3 * d6 - d5 * d4
+        if d3 >= 0.0 and d4 <= d3:
+            qx = tri_v[t, 1, 0]
+            qy = tri_v[t, 1, 1]
+            qz = tri_v[t, 1, 2]
+        elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+            v = d1 / (d1 - d3)
+            qx = ax + v * abx
+            qy = ay + v * aby
+            qz = az + v * abz
+        elif d6 >= 0.0 and d5 <= d6:
+            qx = tri_v[t, 2, 0]
+            qy = tri_v[t, 2, 1]
+            qz = tri_v[t, 2, 2]
+        elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+            w = d2 / (d2 - d6)
+            qx = ax + w * acx
+            qy = ay + w * acy
+            qz = az + w * acz
+        elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+            w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+            qx = tri_v[t, 1, 0] + w * (tri_v[t, 2, 0] - tri_v[t, 1, 0])
+            qy = tri_v[t, 1, 1] + w * (tri_v[t, 2, 1] - tri_v[t, 1, 1])
+            qz = tri_v[t, 1, 2] + w * (tri_v[t, 2, 2] - tri_v[t, 1, 2])
+        else:
+            den = 1.0 / (va + vb + vc)
+            v = vb * den
+            w = vc * den
+            qx = ax + abx * v + acx * w
+            qy = ay + aby * v + acy * w
+            qz = az + abz * v + acz * w
+    ex = px - qx
+    ey = py - qy
+    ez = pz - qz
+    return ex * ex + ey * ey + ez * ez
+
+
+@njit(inline="always", cache=True)
+def _near_analytic(px, py, pz, r, skin, wt, geo):
+    if wt == W_PLANE:
+        d = (px - geo[0]) * geo[3] + (py - geo[1]) * geo[4] + (pz - geo[2]) * geo[5]
+        return d < r + skin
+    # cylinder
+    rx = px - geo[0]
+    ry = py - geo[1]
+    rz = pz - geo[2]
+    za = rx * geo[3] + ry * geo[4] + rz * geo[5]
+    if za < geo[8] - skin or za > geo[9] + skin:
+        return False
+    rx -= za * geo[3]
+    ry -= za * geo[4]
+    rz -= za * geo[5]
+    rho = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if geo[7] > 0.0:
+        return geo[6] - rho < r + skin
+    return rho - geo[6] < r + skin
+
+
+@njit(parallel=True, cache=True)
+def wall_candidates(fill, spos, srad, cell, wall_type, wall_geo, analytic_walls, tcstart, tclist,
+                    tri_v, skin, wstart, wc_wall, wc_elem, counts, tri_wall):
+    """fill=False: count candidates per sphere into `counts`; fill=True: write the lists."""
+    S = spos.shape[0]
+    for s in prange(S):
+        c = cell[s]
+        n = 0
+        k = 0
+        if fill:
+            k = wstart[s]
+        if c >= 0:
+            px = spos[s, 0]
+            py = spos[s, 1]
+            pz = spos[s, 2]
+            r = srad[s]
+            for q in range(analytic_walls.shape[0]):
+                w = analytic_walls[q]
+                if _near_analytic(px, py, pz, r, skin, wall_type[w], wall_geo[w]):
+                    if fill:
+                        wc_wall[k] = w
+                        wc_elem[k] = 0
+                        k += 1
+                    n += 1
+            cut = r + skin
+            for q in range(tcstart[c], tcstart[c + 1]):
+                t = tclist[q]
+                if _tri_dist2(px, py, pz, tri_v, t) < cut * cut:
+                    if fill:
+                        wc_wall[k] = tri_wall[t]
+                        wc_elem[k] = t
+                        k += 1
+                    n += 1
+        if not fill:
+            counts[s] = n
+
+
+@njit(parallel=True, cache=True)
+def transfer_walls(old_wstart, old_wall, old_elem, old_hist, old_side, wstart, wc_wall, wc_elem,
+                   whist, wside, reset):
+    S = wstart.shape[0] - 1
+    for s in prange(S):
+        for k in range(wstart[s], wstart[s + 1]):
+            whist[k, 0] = 0.0
+            whist[k, 1] = 0.0
+            whist[k, 2] = 0.0
+            wside[k] = 0
+            if reset[s]:
+                continue
+            for q in range(old_wstart[s], old_wstart[s + 1]):
+                if old_wall[q] == wc_wall[k] and old_elem[q] == wc_elem[k]:
+                    whist[k, 0] = old_hist[q, 0]
+                    whist[k, 1] = old_hist[q, 1]
+                    whist[k, 2] = old_hist[q, 2]
+                    wside[k] = old_side[q]
+                    break

@@ -1,0 +1,942 @@
+"""The run loop: state arrays, walls, neighbour lists, stability guard, observers, checkpoints."""
+from __future__ import annotations
+
+import importlib
+import math
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from ..contact.params import pair_table, rayleigh_time
+from ..geometry import TriMesh, rotation_matrix
+from ..particles import ellipsoid_template, sphere_template, spheres_template
+from ..scene import Scene, SceneError
+from . import kernels as K
+from . import neighbors as NB
+from .errors import InstabilityError, TimeStepError
+from .insertion import place_bodies, region_bounds
+
+W_TYPES = {"plane": 0, "cylinder": 1, "mesh": 2}
+
+
+@dataclass
+class WallInfo:
+    index: int
+    name: str
+    part: str
+    type: str
+    material: str
+
+
+class State:
+    """Per-body arrays (views of the simulation's arrays)."""
+
+    def __init__(self, sim):
+        self._sim = sim
+
+    pos = property(lambda s: s._sim.bpos)
+    vel = property(lambda s: s._sim.bvel)
+    omega = property(lambda s: s._sim.bomega)
+    quat = property(lambda s: s._sim.bquat)
+    mass = property(lambda s: s._sim.bmass)
+    active = property(lambda s: s._sim.active)
+    template = property(lambda s: s._sim.btemplate)
+    material = property(lambda s: s._sim.bmat)
+    angmom = property(lambda s: s._sim.bL)
+    force = property(lambda s: s._sim.bF)
+    torque = property(lambda s: s._sim.bT)
+
+    @property
+    def wear_work_pp(self):
+        sim = self._sim
+        return np.bincount(sim.sbody, weights=sim.wear_pp_s, minlength=sim.B)
+
+    @property
+    def wear_work_pw(self):
+        sim = self._sim
+        out = np.zeros((sim.B, max(sim.W, 1)))
+        np.add.at(out, sim.sbody, sim.wear_pw_s)
+        return out[:, :sim.W]
+
+
+class Spheres:
+    def __init__(self, sim):
+        self._sim = sim
+
+    pos = property(lambda s: s._sim.spos)
+    radius = property(lambda s: s._sim.srad)
+    body = property(lambda s: s._sim.sbody)
+
+
+class ContactSample:
+    """Every active contact of one step (see docs/engine_api.md)."""
+
+    FIELDS = ("body_i", "body_j", "wall", "element", "sphere_i", "sphere_j", "point", "normal",
+              "fn", "vt", "vn")
+
+    def __init__(self, **kw):
+        for f in self.FIELDS:
+            setattr(self, f, kw[f])
+
+    def __len__(self):
+        return len(self.fn)
+
+    @property
+    def pp(self):
+        return self.body_j >= 0
+
+    @property
+    def pw(self):
+        return self.wall >= 0
+
+
+def _load_callable(spec, what):
+    mod, _, fn = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(mod), fn)
+    except (ImportError, AttributeError) as exc:
+        raise SceneError(f"{what}: cannot load {spec!r}: {exc}") from None
+
+
+class Simulation:
+    def __init__(self, scene: Scene, threads: int | None = None):
+        if threads:
+            numba.set_num_threads(int(threads))
+        self.scene = scene
+        d = scene.data
+        sim = d["simulation"]
+        self.dt = float(sim["dt"])
+        self.t = 0.0
+        self.step_count = 0
+        eff = set(sim["effects"])
+        self.effects = sorted(eff)
+        self.f_tang = "hertz_mindlin" in eff
+        self.f_cap = "coulomb_friction" in eff
+        self.f_roll = 1 if "rolling_friction" in eff else (2 if "rolling_friction_cdt" in eff else 0)
+        self.f_wear = "wear" in eff
+        self.f_grav = "gravity" in eff
+        self.attract = bool(sim["normal_attraction"])
+        self.g = np.asarray(sim["gravity"], float)
+        self.max_overlap = float(sim["max_overlap_fraction"])
+        self.on_leave = sim["on_leave"]
+        self.callbacks = []
+        self.wall_clock = 0.0
+        self.n_rebuilds = 0
+        self._force_rebuild = True
+
+        # materials / pair table
+        self.materials = [m["name"] for m in d["materials"]]
+        midx = {n: i for i, n in enumerate(self.materials)}
+        inter = {}
+        for it in d["interactions"]:
+            inter[(midx[it["pair"][0]], midx[it["pair"][1]])] = it
+        self.tab = pair_table(d["materials"], inter, attract=self.attract)
+        self._midx = midx
+
+        # templates
+        self.templates = {}
+        for t in d["templates"]:
+            if t["type"] == "sphere":
+                self.templates[t["name"]] = sphere_template(t["name"], t["radius"])
+            elif t["type"] == "ellipsoid":
+                self.templates[t["name"]] = ellipsoid_template(t["name"], t["long"], t["short"], t["n_spheres"])
+            else:
+                self.templates[t["name"]] = spheres_template(t["name"], t["spheres"])
+        self.template_names = list(self.templates)
+
+        self._build_bodies(d)
+        self._build_walls(d, scene)
+        self._setup_domain(d)
+        self._check_dt(d)
+        self._alloc_lists()
+        self.rng = np.random.default_rng(sim["seed"])
+        self._fac_inserted = [0] * len(d["factories"])
+        self._insert_due(initial=True)
+        self.state = State(self)
+        self.spheres = Spheres(self)
+        self._last_good = None
+
+    # ------------------------------------------------------------------ construction
+    def _body_list(self, d):
+        bodies = []   # (template_name or None, radius, material, pos, vel, omega, quat, factory)
+        for p in d["particles"]:
+            bodies.append((p["template"], p["radius"], p["material"], p["position"], p["velocity"],
+                           p["angular_velocity"], p["orientation"], -1))
+        for fi, f in enumerate(d["factories"]):
+            for _ in range(f["count"]):
+                bodies.append((f["template"], None, f["material"], None, f["velocity"],
+                               [0.0, 0.0, 0.0], [1.0, 0, 0, 0], fi))
+        return bodies
+
+    def _build_bodies(self, d):
+        bodies = self._body_list(d)
+        B = len(bodies)
+        dens = {m["name"]: m["density"] for m in d["materials"]}
+        tlist = []
+        for tb in bodies:
+            if tb[0] is None:
+                key = ("__sphere__", tb[1])
+                if key not in self.templates:
+                    self.templates[key] = sphere_template(f"sphere r={tb[1]:g}", tb[1])
+                tlist.append(key)
+            else:
+                tlist.append(tb[0])
+        self.template_keys = list(dict.fromkeys(tlist))
+        tk_index = {k: i for i, k in enumerate(self.template_keys)}
+        ns = np.array([self.templates[k].n_spheres for k in tlist], np.int64)
+        self.B = B
+        self.S = int(ns.sum())
+        S = self.S
+        self.bs_start = np.zeros(B + 1, np.int64)
+        self.bs_start[1:] = np.cumsum(ns)
+        self.clumps = bool(np.any(ns > 1)) or any(self.templates[k].kind == "spheres" for k in tlist)
+        self.bpos = np.zeros((B, 3))
+        self.bvel = np.zeros((B, 3))
+        self.bL = np.zeros((B, 3))
+        self.bomega = np.zeros((B, 3))
+        self.bquat = np.zeros((B, 4))
+        self.bquat[:, 0] = 1.0
+        self.bF = np.zeros((B, 3))
+        self.bT = np.zeros((B, 3))
+        self.bmass = np.ones(B)
+        self.binert = np.ones((B, 3))
+        self.binvI = np.zeros(B)
+        self.active = np.zeros(B, np.bool_)
+        self.btemplate = np.zeros(B, np.int64)
+        self.bmat = np.zeros(B, np.int64)
+        self.bfactory = np.full(B, -1, np.int64)
+        self.srad = np.zeros(S)
+        self.soff = np.zeros((S, 3))
+        self.sbody = np.repeat(np.arange(B, dtype=np.int64), ns)
+        self.smat = np.zeros(S, np.int64)
+        for b, (tb, key) in enumerate(zip(bodies, tlist)):
+            t = self.templates[key]
+            rho = dens[tb[2]]
+            self.bmass[b] = t.mass(rho)
+            I = t.inertia(rho)
+            self.binert[b] = I
+            self.binvI[b] = 1.0 / I.min()
+            self.btemplate[b] = tk_index[key]
+            self.bmat[b] = self._midx[tb[2]]
+            self.bfactory[b] = tb[7]
+            s0, s1 = self.bs_start[b], self.bs_start[b + 1]
+            self.srad[s0:s1] = t.radii
+            self.soff[s0:s1] = t.offsets
+            self.smat[s0:s1] = self._midx[tb[2]]
+            if tb[3] is not None:
+                self.bpos[b] = tb[3]
+                self.bvel[b] = tb[4]
+                # orientation: user quaternion acts on the template's input frame
+                qf = _mat_to_quat(t.frame)
+                self.bquat[b] = _qmul(np.asarray(tb[6], float), qf)
+                self._set_omega(b, np.asarray(tb[5], float))
+                self.active[b] = True
+            else:
+                self.bvel[b] = tb[4]
+        self.spos = np.zeros((S, 3))
+        self.svel = np.zeros((S, 3))
+        self.sref = np.zeros((S, 3))
+        self.disp2 = np.zeros(S)
+        self.sF = np.zeros((S, 3))
+        self.sT = np.zeros((S, 3))
+        self.sovl = np.zeros(S)
+        self.wear_pp_s = np.zeros(S)
+        self.flag = np.zeros(B, np.int64)
+        self._place_spheres()
+        self.rmax = float(self.srad.max()) if S else 1.0
+        self.rmin = float(self.srad.min()) if S else 1.0
+
+    def _set_omega(self, b, w):
+        R = _quat_to_mat(self.bquat[b])
+        Iw = R @ np.diag(self.binert[b]) @ R.T
+        self.bL[b] = Iw @ w
+        self.bomega[b] = w
+
+    def _place_spheres(self, bodies=None):
+        idx = range(self.B) if bodies is None else bodies
+        for b in idx:
+            s0, s1 = self.bs_start[b], self.bs_start[b + 1]
+            R = _quat_to_mat(self.bquat[b])
+            r = self.soff[s0:s1] @ R.T
+            self.spos[s0:s1] = self.bpos[b] + r
+            self.svel[s0:s1] = self.bvel[b] + np.cross(self.bomega[b], r)
+
+    def _build_walls(self, d, scene):
+        walls = d["walls"]
+        self.W = len(walls)
+        W = max(self.W, 1)
+        self.walls = []
+        self.wall_type = np.zeros(W, np.int64)
+        self.wall_mat = np.zeros(W, np.int64)
+        self.wall_geo0 = np.zeros((W, 10))
+        self.wall_geo = np.zeros((W, 10))
+        self.wall_vel = np.zeros((W, 3))
+        self.wall_om = np.zeros((W, 3))
+        self.wall_pt = np.zeros((W, 3))
+        self.meshes = {}
+        tri_v, tri_vid, tri_wall = [], [], []
+        self.tri_offset = np.zeros(W + 1, np.int64)
+        voff = 0
+        ntri = 0
+        self.wall_rmax = np.zeros(W)   # max distance of the wall's vertices from its rotation axis
+        for i, w in enumerate(walls):
+            self.walls.append(WallInfo(i, w["name"], w["part"], w["type"], w["material"]))
+            self.wall_type[i] = W_TYPES[w["type"]]
+            self.wall_mat[i] = self._midx[w["material"]]
+            g = self.wall_geo0[i]
+            if w["type"] == "plane":
+                g[0:3] = w["point"]
+                g[3:6] = w["normal"]
+            elif w["type"] == "cylinder":
+                g[0:3] = w["point"]
+                g[3:6] = w["axis"]
+                g[6] = w["radius"]
+                g[7] = 1.0 if w["side"] == "inside" else -1.0
+                ext = w["extent"] or [-1e300, 1e300]
+                g[8], g[9] = ext
+            self.tri_offset[i] = ntri
+            if w["type"] == "mesh":
+                mesh = self._load_mesh(w, scene, i)
+                self.meshes[i] = mesh
+                tri_v.append(mesh.vertices[mesh.faces])
+                tri_vid.append(mesh.faces + voff)
+                tri_wall.append(np.full(mesh.n_faces, i, np.int64))
+                voff += len(mesh.vertices)
+                ntri += mesh.n_faces
+            mot = w["motion"]
+            if mot and mot["type"] == "rotate":
+                pts = self._wall_points(i, w)
+                if len(pts):
+                    a = np.asarray(mot["axis"])
+                    rel = pts - np.asarray(mot["point"])
+                    rel -= np.outer(rel @ a, a)
+                    self.wall_rmax[i] = float(np.sqrt((rel ** 2).sum(1)).max())
+        self.tri_offset[self.W:] = ntri
+        self.T = ntri
+        if ntri:
+            self.tri_v0 = np.ascontiguousarray(np.concatenate(tri_v))
+            self.tri_vid = np.ascontiguousarray(np.concatenate(tri_vid))
+            self.tri_wall = np.concatenate(tri_wall)
+        else:
+            self.tri_v0 = np.zeros((0, 3, 3))
+            self.tri_vid = np.zeros((0, 3), np.int64)
+            self.tri_wall = np.zeros(0, np.int64)
+        self.tri_v = self.tri_v0.copy()
+        self.tri_n = np.zeros((ntri, 3))
+        self.tri_wear = np.zeros(ntri)
+        self.has_mesh = ntri > 0
+        self.analytic_walls = np.array([i for i in range(self.W) if self.wall_type[i] != 2], np.int64)
+        self._moving_walls = any(w["motion"] for w in walls)
+        self._wall_state_ref = np.zeros((W, 4))   # angle, offset xyz at last list build
+        self._update_walls(0.0)
+        self._wall_state_ref[:] = self._wall_state
+
+    def _wall_points(self, i, w):
+        if w["type"] == "mesh":
+            return self.meshes[i].vertices
+        return np.zeros((0, 3))
+
+    def _load_mesh(self, w, scene, i):
+        what = f"{scene.fname}: walls[{i}]"
+        if "file" in w:
+            try:
+                m = TriMesh.from_stl(w["file"], name=w["name"])
+            except (OSError, ValueError) as exc:
+                raise SceneError(f"{what}.file: {exc}") from None
+        else:
+            fn = _load_callable(w["builder"], f"{what}.builder")
+            try:
+                m = fn(**w["params"])
+            except TypeError as exc:
+                raise SceneError(f"{what}.params: {exc}") from None
+            if not isinstance(m, TriMesh):
+                raise SceneError(f"{what}.builder: {w['builder']} returned {type(m).__name__}, not TriMesh")
+            m = m.welded()
+        if w.get("scale", 1.0) != 1.0:
+            m = m.scaled(w["scale"])
+        if m.n_faces == 0:
+            raise SceneError(f"{what}: mesh has no triangles")
+        m.name = w["name"]
+        return m
+
+    def _update_walls(self, t):
+        """Place every wall at time t and set its surface velocity."""
+        d = self.scene.data["walls"]
+        W = max(self.W, 1)
+        self._wall_state = np.zeros((W, 4))
+        for i, w in enumerate(d):
+            mot = w["motion"]
+            g0 = self.wall_geo0[i]
+            g = self.wall_geo[i]
+            g[:] = g0
+            self.wall_vel[i] = 0.0
+            self.wall_om[i] = 0.0
+            R = None
+            off = np.zeros(3)
+            if mot:
+                tau = max(0.0, t - mot["start"])
+                if mot["type"] == "rotate":
+                    om = mot["rpm"] * 2 * math.pi / 60.0
+                    ang = om * tau
+                    self._wall_state[i, 0] = ang
+                    if t >= mot["start"]:
+                        self.wall_om[i] = om * np.asarray(mot["axis"])
+                    self.wall_pt[i] = mot["point"]
+                    if ang != 0.0:
+                        R = rotation_matrix(mot["axis"], ang)
+                else:
+                    v = np.asarray(mot["velocity"])
+                    off = v * tau
+                    self._wall_state[i, 1:] = off
+                    if t >= mot["start"]:
+                        self.wall_vel[i] = v
+            c = np.asarray(mot["point"]) if (mot and mot["type"] == "rotate") else np.zeros(3)
+            if w["type"] in ("plane", "cylinder"):
+                p = g0[0:3]
+                a = g0[3:6]
+                if R is not None:
+                    g[0:3] = R @ (p - c) + c
+                    g[3:6] = R @ a
+                g[0:3] += off
+            elif w["type"] == "mesh":
+                t0, t1 = self.tri_offset[i], self.tri_offset[i + 1]
+                v0 = self.tri_v0[t0:t1]
+                if R is not None:
+                    self.tri_v[t0:t1] = (v0 - c) @ R.T + c + off
+                else:
+                    self.tri_v[t0:t1] = v0 + off
+        if self.T:
+            tv = self.tri_v
+            n = np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0])
+            ln = np.linalg.norm(n, axis=1)
+            ln[ln == 0] = 1.0
+            self.tri_n[:] = n / ln[:, None]
+
+    def _wall_disp(self):
+        """Largest displacement of any wall point since the last list build."""
+        m = 0.0
+        diag = float(np.linalg.norm(self.hi - self.lo)) if hasattr(self, "hi") else 1.0
+        for i in range(self.W):
+            if self.wall_type[i] == 2:
+                da = abs(self._wall_state[i, 0] - self._wall_state_ref[i, 0])
+                dm = 2.0 * self.wall_rmax[i] * math.sin(min(da, math.pi) / 2.0)
+                dm += float(np.linalg.norm(self._wall_state[i, 1:] - self._wall_state_ref[i, 1:]))
+            else:
+                g, r = self.wall_geo[i], self._wall_geo_ref[i]
+                dm = float(np.linalg.norm(g[0:3] - r[0:3]) + np.linalg.norm(g[3:6] - r[3:6]) * diag)
+            m = max(m, dm)
+        return m
+
+    def _setup_domain(self, d):
+        dom = d["simulation"]["domain"]
+        if dom is not None:
+            lo, hi = np.asarray(dom["min"], float), np.asarray(dom["max"], float)
+        else:
+            pts = []
+            act = self.active[self.sbody]
+            if act.any():
+                pts.append(self.spos[act])
+            for f in d["factories"]:
+                a, b = region_bounds(f["region"])
+                pts += [a[None], b[None]]
+            if self.T:
+                pts.append(self.tri_v0.reshape(-1, 3))
+                for i, w in enumerate(d["walls"]):
+                    if w["type"] == "mesh" and w["motion"] and w["motion"]["type"] == "rotate":
+                        c = np.asarray(w["motion"]["point"])
+                        r = self.wall_rmax[i]
+                        pts.append((c + np.array([[-r, -r, 0], [r, r, 0]])))
+            for w in d["walls"]:
+                if w["type"] in ("plane", "cylinder"):
+                    pts.append(np.asarray(w["point"], float)[None])
+                if w["type"] == "cylinder" and w["extent"]:
+                    a = np.asarray(w["axis"])
+                    p = np.asarray(w["point"])
+                    for z in w["extent"]:
+                        c = p + a * z
+                        pts.append(c[None] - w["radius"])
+                        pts.append(c[None] + w["radius"])
+            allp = np.vstack(pts)
+            lo, hi = allp.min(0), allp.max(0)
+            size = float(np.max(hi - lo))
+            pad = 0.1 * size + 4 * self.rmax
+            lo, hi = lo - pad, hi + pad
+        self.lo, self.hi = lo, hi
+        sk = d["simulation"]["skin"]
+        self.skin = float(sk) if sk else 0.4 * self.rmin
+        h = 2 * self.rmax + self.skin
+        ext = hi - lo
+        while np.prod(np.ceil(ext / h)) > max(8 * self.S, 2_000_000):
+            h *= 1.25
+        self.h = h
+        self.inv_h = 1.0 / h
+        self.nc = tuple(int(max(1, math.ceil(e / h))) for e in ext)
+
+    def _check_dt(self, d):
+        sim = d["simulation"]
+        mats = {m["name"]: m for m in d["materials"]}
+        best = None
+        for mi in np.unique(self.smat):
+            m = mats[self.materials[mi]]
+            rmin = float(self.srad[self.smat == mi].min())
+            tr = rayleigh_time(rmin, m["density"], m["G"], m["nu"])
+            if best is None or tr < best[0]:
+                best = (tr, m["name"], rmin)
+        self.t_rayleigh = best[0]
+        frac = sim["dt_max_fraction"]
+        if self.dt > frac * best[0] and not sim["force_dt"]:
+            raise TimeStepError(
+                f"{self.scene.fname}: simulation.dt = {self.dt:g} s is above {frac:g} x the Rayleigh "
+                f"time {best[0]:.3g} s (material {best[1]!r}, sphere radius {best[2]:g} m); use "
+                f"dt <= {frac * best[0]:.3g} s, or set simulation.force_dt = true (--force-dt)")
+
+    def _alloc_lists(self):
+        S = self.S
+        self.pstart = np.zeros(S + 1, np.int64)
+        self.pi = np.zeros(0, np.int64)
+        self.pj = np.zeros(0, np.int64)
+        self.phist = np.zeros((0, 3))
+        self.tstart = np.zeros(S + 1, np.int64)
+        self.tlist = np.zeros(0, np.int64)
+        self.wstart = np.zeros(S + 1, np.int64)
+        self.wc_wall = np.zeros(0, np.int64)
+        self.wc_elem = np.zeros(0, np.int64)
+        self.whist = np.zeros((0, 3))
+        self.wside = np.zeros(0, np.int64)
+        self.wear_pw_s = np.zeros((S, max(self.W, 1)))
+        self._reset = np.zeros(S, np.bool_)
+        self._wall_geo_ref = self.wall_geo.copy()
+        self._alloc_pair_out(0)
+        self._alloc_wall_out(0)
+
+    def _alloc_pair_out(self, P):
+        self.pf = np.zeros((P, 3))
+        self.pti = np.zeros((P, 3))
+        self.ptj = np.zeros((P, 3))
+        self.povl = np.zeros(P)
+        n = P if self.f_wear else 0
+        self.pfn = np.zeros(n)
+        self.pvt = np.zeros(n)
+        self.pvn = np.zeros(n)
+
+    def _alloc_wall_out(self, E):
+        self.e_d = np.zeros(E)
+        self.e_cp = np.zeros((E, 3))
+        self.e_feat = np.zeros(E, np.int64)
+        self.wact = np.zeros(E, np.int8)
+        n = E if self.f_wear else 0
+        self.wfn = np.zeros(n)
+        self.wvt = np.zeros(n)
+        self.wvn = np.zeros(n)
+        self.wcp = np.zeros((n, 3))
+        self.wnrm = np.zeros((n, 3))
+
+    # ------------------------------------------------------------------ lists
+    def _rebuild(self):
+        S = self.S
+        sact = self.active[self.sbody]
+        nx, ny, nz = self.nc
+        cell, cstart, order = NB.cell_sort(self.spos, sact, self.lo, self.inv_h, nx, ny, nz)
+        counts = np.zeros(S, np.int64)
+        NB.count_pairs(self.spos, self.srad, self.sbody, cell, cstart, order, nx, ny, nz,
+                       self.skin, counts)
+        pstart = np.zeros(S + 1, np.int64)
+        np.cumsum(counts, out=pstart[1:])
+        P = int(pstart[-1])
+        pi = np.empty(P, np.int64)
+        pj = np.empty(P, np.int64)
+        NB.fill_pairs(self.spos, self.srad, self.sbody, cell, cstart, order, nx, ny, nz,
+                      self.skin, pstart, pi, pj)
+        tstart, tlist = NB.transpose(pj, S)
+        hist = np.empty((P, 3))
+        NB.transfer_pairs(self.pstart, self.pj, self.phist, pstart, pj, hist, self._reset)
+        self.pstart, self.pi, self.pj, self.phist = pstart, pi, pj, hist
+        self.tstart, self.tlist = tstart, tlist
+        self._alloc_pair_out(P)
+        # walls
+        if self.W:
+            if self.T:
+                tcstart, tclist = NB.bin_triangles(self.tri_v, self.lo, self.inv_h, nx, ny, nz,
+                                                   self.rmax + self.skin)
+            else:
+                tcstart = np.zeros(nx * ny * nz + 1, np.int64)
+                tclist = np.zeros(0, np.int64)
+            wc = np.zeros(S, np.int64)
+            dummy_i = np.zeros(0, np.int64)
+            NB.wall_candidates(False, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
+                               self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
+                               self.wstart, dummy_i, dummy_i, wc, self.tri_wall)
+            wstart = np.zeros(S + 1, np.int64)
+            np.cumsum(wc, out=wstart[1:])
+            E = int(wstart[-1])
+            wc_wall = np.empty(E, np.int64)
+            wc_elem = np.empty(E, np.int64)
+            NB.wall_candidates(True, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
+                               self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
+                               wstart, wc_wall, wc_elem, wc, self.tri_wall)
+            whist = np.empty((E, 3))
+            wside = np.empty(E, np.int64)
+            NB.transfer_walls(self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
+                              wstart, wc_wall, wc_elem, whist, wside, self._reset)
+            self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside = wstart, wc_wall, wc_elem, whist, wside
+            self._alloc_wall_out(E)
+        self.sref[:] = self.spos
+        self._wall_state_ref[:] = self._wall_state
+        self._wall_geo_ref = self.wall_geo.copy()
+        self._reset[:] = False
+        self._force_rebuild = False
+        self.n_rebuilds += 1
+
+    def _need_rebuild(self):
+        if self._force_rebuild:
+            return True
+        dmax = math.sqrt(float(self.disp2.max())) if self.S else 0.0
+        if 2.0 * dmax > self.skin:
+            return True
+        if self._moving_walls and dmax + self._wall_disp() > self.skin:
+            return True
+        return False
+
+    # ------------------------------------------------------------------ factories
+    def _insert_due(self, initial=False):
+        d = self.scene.data
+        for fi, f in enumerate(d["factories"]):
+            if self.t + 1e-15 < f["start"]:
+                continue
+            if f["rate"] is None:
+                target = f["count"]
+            else:
+                target = min(f["count"], int(math.floor(f["rate"] * (self.t - f["start"]))) + 1)
+            n = target - self._fac_inserted[fi]
+            if n <= 0:
+                continue
+            ids = np.nonzero((self.bfactory == fi) & ~self.active)[0][:n]
+            if not len(ids):
+                continue
+            tkey = self.template_keys[self.btemplate[ids[0]]]
+            t = self.templates[tkey]
+            lo, hi = region_bounds(f["region"])
+            m = 2 * t.bounding_radius + self.skin
+            act = self.active[self.sbody]
+            near = act & np.all(self.spos > lo - m, axis=1) & np.all(self.spos < hi + m, axis=1)
+            rng = np.random.default_rng([d["simulation"]["seed"], f["seed"], self.step_count])
+            cen, qs = place_bodies(rng, f["region"], len(ids), t.offsets, t.radii, t.bounding_radius,
+                                   np.ascontiguousarray(self.spos[near]),
+                                   np.ascontiguousarray(self.srad[near]), f["max_tries"],
+                                   orient=t.n_spheres > 1)
+            k = len(cen)
+            if k < len(ids) and f["rate"] is None:
+                raise SceneError(f"{self.scene.fname}: factories[{fi}] ({f['name']}): placed only "
+                                 f"{self._fac_inserted[fi] + k} of {f['count']} bodies in its region; "
+                                 "enlarge the region, lower count, or give a rate")
+            use = ids[:k]
+            self.bpos[use] = cen
+            self.bquat[use] = qs
+            self.bvel[use] = f["velocity"]
+            self.bL[use] = 0.0
+            self.bomega[use] = 0.0
+            self.bF[use] = 0.0
+            self.bT[use] = 0.0
+            self.active[use] = True
+            self._place_spheres(use)
+            self._fac_inserted[fi] += k
+            if k:
+                self._force_rebuild = True
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def n_active(self):
+        return int(self.active.sum())
+
+    @property
+    def n_spheres_active(self):
+        return int(self.active[self.sbody].sum())
+
+    def wall_index(self, name):
+        for w in self.walls:
+            if w.name == name:
+                return w.index
+        raise KeyError(name)
+
+    def add_callback(self, fn, every=1):
+        self.callbacks.append((fn, max(1, int(every))))
+
+    def relocate(self, ids, new_pos, new_vel=None, new_omega=None):
+        ids = np.atleast_1d(np.asarray(ids, np.int64))
+        self.bpos[ids] = np.asarray(new_pos, float).reshape(len(ids), 3)
+        self.bvel[ids] = 0.0 if new_vel is None else np.asarray(new_vel, float).reshape(len(ids), 3)
+        self.bF[ids] = 0.0
+        self.bT[ids] = 0.0
+        for k, b in enumerate(ids):
+            w = np.zeros(3) if new_omega is None else np.asarray(new_omega, float).reshape(len(ids), 3)[k]
+            self._set_omega(b, w)
+        self._place_spheres(ids)
+        for b in ids:
+            self._reset[self.bs_start[b]:self.bs_start[b + 1]] = True
+        self._force_rebuild = True
+
+    def remove(self, ids):
+        ids = np.atleast_1d(np.asarray(ids, np.int64))
+        self.active[ids] = False
+        self.bvel[ids] = 0.0
+        self.bL[ids] = 0.0
+        self.bomega[ids] = 0.0
+        for b in ids:
+            self._reset[self.bs_start[b]:self.bs_start[b + 1]] = True
+        self._force_rebuild = True
+
+    def step(self, n=1):
+        for _ in range(n):
+            self._step()
+
+    def _step(self):
+        dt = self.dt
+        K.call(K.first_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
+                     self.bomega, self.bquat, self.bF, self.bT, self.bmass, self.binert,
+                     self.bs_start, self.soff, self.spos, self.svel, self.sref, self.disp2,
+                     self.g, dt)
+        tn = self.t + dt
+        if self._moving_walls:
+            self._update_walls(tn)
+        if self._need_rebuild():
+            self._rebuild()
+        K.call(K.pair_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.pi, self.pj,
+                      self.phist, self.spos, self.srad, self.sbody, self.smat, self.svel,
+                      self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
+                      self.pf, self.pti, self.ptj, self.povl, self.pfn, self.pvt, self.pvn)
+        K.call(K.sphere_forces, 5, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.has_mesh,
+                        self.pstart, self.tstart, self.tlist, self.pf, self.pti, self.ptj,
+                        self.povl, self.pfn, self.pvt,
+                        self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
+                        self.wall_type, self.wall_mat, self.wall_geo, self.wall_vel, self.wall_om,
+                        self.wall_pt, self.tri_v, self.tri_n, self.tri_vid, self.e_d, self.e_cp,
+                        self.e_feat, self.spos, self.srad, self.sbody, self.smat, self.svel,
+                        self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
+                        self.sF, self.sT, self.sovl, self.wfn, self.wvt, self.wvn, self.wcp,
+                        self.wnrm, self.wact, self.wear_pp_s, self.wear_pw_s)
+        K.call(K.second_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
+                      self.bomega, self.bquat, self.bF, self.bT, self.bmass, self.binert,
+                      self.bs_start, self.spos, self.sF, self.sT, self.g, dt, self.lo, self.hi,
+                      self.flag)
+        self.t = tn
+        self.step_count += 1
+        self._guard()
+
+    def _guard(self):
+        fl = int(self.flag.max()) if self.B else 0
+        ov = float(self.sovl.max()) if self.S else 0.0
+        if fl == 0 and ov <= self.max_overlap:
+            if self.step_count % 200 == 0 or self._last_good is None:
+                self._last_good = self.snapshot()
+            return
+        if fl == 2 and ov <= self.max_overlap and self.on_leave == "remove":
+            gone = np.nonzero(self.flag == 2)[0]
+            self.remove(gone)
+            if np.all(self.flag[self.active] == 0):
+                return
+        speed = np.linalg.norm(self.bvel, axis=1)
+        vmax = float(np.nanmax(np.where(self.active, speed, 0.0))) if self.B else 0.0
+        if fl == 1:
+            b = int(np.nonzero(self.flag == 1)[0][0])
+            cause = "NaN in position/velocity"
+        elif ov > self.max_overlap:
+            s = int(np.argmax(self.sovl))
+            b = int(self.sbody[s])
+            cause = (f"overlap {ov:.3g} x radius (limit simulation.max_overlap_fraction = "
+                     f"{self.max_overlap:g})")
+        else:
+            b = int(np.nonzero(self.flag == 2)[0][0])
+            cause = f"body left the domain {self.lo.tolist()} .. {self.hi.tolist()}"
+        tc_hint = (f"dt = {self.dt:g} s is {self.dt / self.t_rayleigh:.2f} x the Rayleigh time; "
+                   f"fastest body {vmax:.3g} m/s")
+        likely = ("dt too large or speed too high" if fl != 2 else
+                  "a wall missing or too soft, speed too high, or simulation.domain too small "
+                  "(or set simulation.on_leave = \"remove\")")
+        msg = (f"unstable at step {self.step_count} (t = {self.t:.6g} s): body {b}: {cause}. "
+               f"Likely cause: {likely} ({tc_hint}); body {b} at "
+               f"{np.round(self.bpos[b], 6).tolist()} moving {np.round(self.bvel[b], 4).tolist()} m/s")
+        raise InstabilityError(msg, step=self.step_count, body=b, cause=cause,
+                               last_good=self._last_good)
+
+    # ------------------------------------------------------------------ contacts
+    def contacts(self) -> ContactSample | None:
+        if not self.f_wear:
+            return None
+        act = np.nonzero(self.povl > 0)[0]
+        i = self.pi[act]
+        j = self.pj[act]
+        dvec = self.spos[j] - self.spos[i]
+        dist = np.linalg.norm(dvec, axis=1)
+        n = dvec / np.where(dist > 0, dist, 1.0)[:, None]
+        delta = self.srad[i] + self.srad[j] - dist
+        pt = self.spos[i] + n * (self.srad[i] - 0.5 * delta)[:, None]
+        we = np.nonzero(self.wact == 1)[0]
+        owner = np.repeat(np.arange(self.S), np.diff(self.wstart))[we]
+        wall = self.wc_wall[we]
+        elem = np.where(self.wall_type[wall] == 2, self.wc_elem[we] - self.tri_offset[wall], -1)
+        npp = len(act)
+        return ContactSample(
+            body_i=np.concatenate([self.sbody[i], self.sbody[owner]]),
+            body_j=np.concatenate([self.sbody[j], np.full(len(we), -1, np.int64)]),
+            wall=np.concatenate([np.full(npp, -1, np.int64), wall]),
+            element=np.concatenate([np.full(npp, -1, np.int64), elem]),
+            sphere_i=np.concatenate([i, owner]),
+            sphere_j=np.concatenate([j, np.full(len(we), -1, np.int64)]),
+            point=np.concatenate([pt, self.wcp[we]]),
+            normal=np.concatenate([n, self.wnrm[we]]),
+            fn=np.concatenate([self.pfn[act], self.wfn[we]]),
+            vt=np.concatenate([self.pvt[act], self.wvt[we]]),
+            vn=np.concatenate([self.pvn[act], self.wvn[we]]))
+
+    def n_contacts(self):
+        return int((self.povl > 0).sum() + (self.wact == 1).sum())
+
+    # ------------------------------------------------------------------ run
+    def run(self, duration, observers=(), sample_every=10, progress=False, checkpoint=None,
+            checkpoint_every=0.0, on_frame=None, frame_every=0.0):
+        """Advance by `duration` seconds of simulated time."""
+        nsteps = int(round(duration / self.dt))
+        sample_every = max(1, int(sample_every))
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=nsteps, unit="step", dynamic_ncols=True, mininterval=0.5,
+                       bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}] {postfix}")
+        ck_steps = int(round(checkpoint_every / self.dt)) if checkpoint_every else 0
+        fr_steps = int(round(frame_every / self.dt)) if frame_every else 0
+        t0 = time.perf_counter()
+        ps = 0
+        last_upd = 0
+        try:
+            for k in range(nsteps):
+                self._step()
+                ps += self.n_spheres_active if self.S < 2000 else self.S
+                if self.scene.data["factories"] and self.step_count % 20 == 0:
+                    self._insert_due()
+                for fn, every in self.callbacks:
+                    if self.step_count % every == 0:
+                        fn(self)
+                if observers and self.step_count % sample_every == 0:
+                    c = self.contacts()
+                    if c is not None and self.T:
+                        m = c.wall >= 0
+                        mm = m & (c.element >= 0)
+                        np.add.at(self.tri_wear, c.element[mm] + self.tri_offset[c.wall[mm]],
+                                  c.fn[mm] * c.vt[mm] * self.dt * sample_every)
+                    for ob in observers:
+                        ob.on_sample(self, c)
+                if fr_steps and on_frame and self.step_count % fr_steps == 0:
+                    on_frame(self)
+                if ck_steps and checkpoint and self.step_count % ck_steps == 0:
+                    self.save_checkpoint(checkpoint)
+                if bar is not None and (k - last_upd >= 50 or k == nsteps - 1):
+                    el = time.perf_counter() - t0
+                    bar.update(k + 1 - last_upd)
+                    last_upd = k + 1
+                    bar.set_postfix_str(f"t={self.t:.4g}s {self.n_active * (k + 1) / max(el, 1e-9):.3g} particle-steps/s")
+        finally:
+            self.wall_clock += time.perf_counter() - t0
+            if bar is not None:
+                bar.close()
+        for ob in observers:
+            if hasattr(ob, "on_end"):
+                ob.on_end(self)
+        return self
+
+    # ------------------------------------------------------------------ state I/O
+    _STATE = ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "active", "spos", "svel",
+              "sref", "disp2", "pstart", "pi", "pj", "phist", "tstart", "tlist", "wstart",
+              "wc_wall", "wc_elem", "whist", "wside", "wear_pp_s", "wear_pw_s", "tri_wear",
+              "povl", "wact", "sovl")
+
+    def snapshot(self):
+        d = {k: getattr(self, k).copy() for k in self._STATE}
+        d["t"] = self.t
+        d["step_count"] = self.step_count
+        d["fac_inserted"] = np.array(self._fac_inserted, np.int64)
+        d["wall_state_ref"] = self._wall_state_ref.copy()
+        d["wall_geo_ref"] = self._wall_geo_ref.copy()
+        d["force_rebuild"] = self._force_rebuild
+        return d
+
+    def restore(self, d):
+        for k in self._STATE:
+            setattr(self, k, np.array(d[k]))
+        self.t = float(d["t"])
+        self.step_count = int(d["step_count"])
+        self._fac_inserted = [int(x) for x in d["fac_inserted"]]
+        self._wall_state_ref = np.array(d["wall_state_ref"])
+        self._wall_geo_ref = np.array(d["wall_geo_ref"])
+        self._force_rebuild = bool(d["force_rebuild"])
+        P = len(self.pi)
+        povl, wact = self.povl, self.wact
+        self._alloc_pair_out(P)
+        self._alloc_wall_out(len(self.wc_wall))
+        self.povl[:] = povl
+        self.wact[:] = wact
+        self._reset = np.zeros(self.S, np.bool_)
+        self._update_walls(self.t)
+        # forces of the last step are needed for the first half kick: bF/bT are in the state
+        self._last_good = None
+
+    def save_checkpoint(self, path):
+        d = self.snapshot()
+        tmp = str(path) + ".tmp.npz"
+        np.savez(tmp, **d)
+        import os
+        os.replace(tmp, path)
+
+    def load_checkpoint(self, path):
+        with np.load(path) as z:
+            self.restore({k: z[k] for k in z.files})
+
+    def summary(self):
+        from importlib.metadata import PackageNotFoundError, version
+        try:
+            ver = version("ricemill")
+        except PackageNotFoundError:
+            ver = "unknown"
+        pss = self.n_active * self.step_count / self.wall_clock if self.wall_clock > 0 else 0.0
+        return {"format_version": 1, "ricemill_version": ver, "scene": self.scene.name,
+                "dt": self.dt, "steps": self.step_count, "simulated_s": self.t,
+                "wall_s": self.wall_clock, "particle_steps_per_s": pss,
+                "n_particles": self.n_active, "n_spheres": self.n_spheres_active,
+                "effects": self.effects, "rayleigh_time_s": self.t_rayleigh,
+                "dt_over_rayleigh": self.dt / self.t_rayleigh, "neighbour_rebuilds": self.n_rebuilds,
+                "n_contacts": self.n_contacts(), "threads": numba.get_num_threads()}
+
+
+def _quat_to_mat(q):
+    q0, q1, q2, q3 = q
+    return np.array([[1 - 2 * (q2 * q2 + q3 * q3), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
+                     [2 * (q1 * q2 + q0 * q3), 1 - 2 * (q1 * q1 + q3 * q3), 2 * (q2 * q3 - q0 * q1)],
+                     [2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), 1 - 2 * (q1 * q1 + q2 * q2)]])
+
+
+def _mat_to_quat(R):
+    tr = np.trace(R)
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def _qmul(a, b):
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return np.array([a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+                     a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+                     a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+                     a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0])

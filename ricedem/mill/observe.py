@@ -1,0 +1,289 @@
+"""The mill's observer: plugged into ``ricedem simulate`` by the scene's
+``[[observers]] factory = "ricedem.mill.observe:make_observer"``.
+
+The run procedure of the seed's section 3.2 is in the scene (grains
+generated in the hopper with the shaft at rest, the shaft starting at
+``motion.start`` once they have settled); this observer
+
+1. records the mean particle speed and the contact count over the whole run
+   (timeseries.csv, the seed's Fig. 3);
+2. from the shaft start on, samples every contact every ``sample_every``
+   steps into :class:`ricedem.stats.ContactStatistics`;
+3. at the end detects the macroscopic steady state from the mean speed
+   (:func:`ricedem.stats.detect_steady_state`), averages only after it and
+   writes regions.csv, porosity.csv, velocity_pdf.csv, grain_wear.csv and
+   the mill's part of summary.json;
+4. saves its own state next to the engine's checkpoints so a resumed run
+   continues the statistics.
+"""
+from __future__ import annotations
+
+import json
+import pickle
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ricedem.stats import ContactStatistics, Regions, detect_steady_state
+
+from .dimensions import MillDimensions
+from .output import mill_summary, write_all
+
+BUILDER = "ricedem.mill.geometry:build_part"
+STATE_FILE = "mill_observer_state.pkl"
+
+DEFAULTS = {
+    "archard_k": 0.04, "hardness": 50.0e6, "region_height": 0.010, "n_regions": 8,
+    "steady_window": 0.25, "steady_rel_tol": 0.05, "n_blocks": 10, "breakage_speed": 10.0,
+    "timeseries_every": 0.005, "pdf_v_max": 12.0, "pdf_bins": 1200,
+}
+
+
+def mill_dimensions(scene_data: dict) -> MillDimensions:
+    """Merge the builder params of every mill wall into one MillDimensions;
+    a dimension given differently by two walls is refused, naming both."""
+    merged: dict = {}
+    source: dict = {}
+    for i, w in enumerate(scene_data.get("walls", [])):
+        if w.get("builder") != BUILDER:
+            continue
+        name = w.get("name", f"walls[{i}]")
+        for k, v in (w.get("params") or {}).items():
+            if k == "kind":
+                continue
+            if k in merged and merged[k] != v:
+                raise ValueError(f"mill scene: walls.{source[k]}.params.{k} = {merged[k]!r} but "
+                                 f"walls.{name}.params.{k} = {v!r}; the parts must agree")
+            merged[k] = v
+            source.setdefault(k, name)
+    return MillDimensions.from_params(merged)
+
+
+def shaft_motion(scene_data: dict) -> tuple[float, float]:
+    """(start time, rpm) of the driven rotating walls (shaft, ribs, screw)."""
+    starts, rpms = set(), set()
+    for w in scene_data.get("walls", []):
+        m = w.get("motion") or {}
+        if m.get("type") == "rotate" and m.get("driven", True):
+            starts.add(float(m.get("start", 0.0)))
+            rpms.add(float(m.get("rpm", 0.0)))
+    if not starts:
+        raise ValueError("mill scene: no rotating wall (walls.*.motion.type = 'rotate'): nothing drives the mill")
+    if len(starts) > 1 or len(rpms) > 1:
+        raise ValueError(f"mill scene: the driven walls disagree: starts {sorted(starts)}, rpm {sorted(rpms)}")
+    return starts.pop(), rpms.pop()
+
+
+class MillObserver:
+    def __init__(self, sim, scene_data: dict, params: dict | None, out_dir, sample_every: int = 1):
+        p = dict(DEFAULTS)
+        unknown = sorted(set(params or {}) - set(DEFAULTS))
+        if unknown:
+            raise ValueError(f"mill observer: unknown params {unknown}; known: {sorted(DEFAULTS)}")
+        p.update(params or {})
+        self.p = p
+        self.out = Path(out_dir)
+        self.dims = mill_dimensions(scene_data)
+        self.shaft_start, self.rpm = shaft_motion(scene_data)
+        d = self.dims
+        self.regions = Regions(z0=d.rib_z0, dz=float(p["region_height"]), n=int(p["n_regions"]),
+                               apothem=d.screen_apothem, sides=d.screen_sides, rotation=d.screen_rotation)
+        if self.regions.z_top > d.screen_top + 1e-9:
+            raise ValueError(f"mill observer: {p['n_regions']} regions of {p['region_height']} m run past "
+                             f"the top of the screen ({d.screen_top} m)")
+        vols = self._region_volumes()
+        parts = [w.part for w in sim.walls]
+        n_bodies = len(sim.state.pos)
+        self.particle_volume = self._grain_volume(sim)
+        self.stats = ContactStatistics(
+            self.regions, parts, n_bodies, sim.dt, region_volume=vols,
+            particle_volume=self.particle_volume, k=float(p["archard_k"]), h=float(p["hardness"]),
+            rho=self._grain_density(sim, scene_data), pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]))
+        self.stats.pdf.threshold = float(p["breakage_speed"])
+        self.sample_every = int(sample_every)
+        self.timeseries: list[dict] = []
+        self._next_ts = -np.inf
+        self.summary_extra: dict = {}
+        self.resumed_from = None
+        ck = float((scene_data.get("simulation") or {}).get("checkpoint_every") or 0.0)
+        self.ck_steps = int(round(ck / sim.dt)) if ck > 0 else 0
+
+    # ----------------------------------------------------------- helpers
+    def _region_volumes(self) -> np.ndarray:
+        d = self.dims
+        if abs(self.regions.dz - d.region_height) < 1e-12 and self.regions.n == d.n_regions:
+            return np.array(d.region_volumes())
+        edges = self.regions.edges()
+        n = 200
+        out = []
+        for a, b in zip(edges[:-1], edges[1:]):
+            zs = a + (np.arange(n) + 0.5) * (b - a) / n
+            out.append(sum(d.free_area(z) for z in zs) * (b - a) / n)
+        return np.array(out)
+
+    @staticmethod
+    def _grain_template(sim):
+        """The template of most grains (the mill has one: rice)."""
+        tpl = getattr(sim, "templates", None)
+        if not tpl:
+            raise ValueError("mill observer: the simulation exposes no templates (sim.templates)")
+        if isinstance(tpl, dict):
+            keys = getattr(sim, "template_keys", list(tpl))
+            idx = np.asarray(sim.state.template)
+            k = keys[int(np.bincount(idx).argmax())] if idx.size else keys[0]
+            return tpl[k]
+        return tpl[0]
+
+    def _grain_volume(self, sim) -> float:
+        return float(self._grain_template(sim).volume)
+
+    def _grain_density(self, sim, scene_data) -> float:
+        """Density of the grains' material (from the scene's materials)."""
+        mats = {m["name"]: m for m in scene_data.get("materials", [])}
+        names = getattr(sim, "materials", None)
+        bm = np.asarray(getattr(sim.state, "material", []))
+        if names and bm.size and isinstance(names[0], str):
+            name = names[int(np.bincount(bm).argmax())]
+        else:
+            name = "rice"
+        if name not in mats:
+            raise ValueError(f"mill observer: grain material {name!r} not in the scene's materials")
+        return float(mats[name]["density"])
+
+    # ----------------------------------------------------------- protocol
+    def on_sample(self, sim, contacts) -> None:
+        if contacts is None:
+            raise ValueError('mill observer: no contact sample; add "wear" to simulation.effects '
+                             "(the kernel records contacts only then)")
+        t = float(sim.t)
+        st = sim.state
+        act = np.asarray(st.active, dtype=bool)
+        if t >= self._next_ts:
+            speed = np.linalg.norm(st.vel[act], axis=1)
+            row = {"t": t, "mean_speed_m_s": float(speed.mean()) if speed.size else 0.0,
+                   "n_contacts": len(contacts.fn), "n_grains": int(act.sum()),
+                   "n_in_chamber": int(self.regions.count_per_region(st.pos[act]).sum())}
+            ww_pp = getattr(st, "wear_work_pp", None)
+            ww_pw = getattr(st, "wear_work_pw", None)
+            if ww_pp is not None and ww_pw is not None:
+                row["wear_work_pp_J"] = float(np.sum(ww_pp))
+                row["wear_work_pw_J"] = float(np.sum(ww_pw))
+            self.timeseries.append(row)
+            self._next_ts = t + float(self.p["timeseries_every"]) - 1e-12
+        if t >= self.shaft_start:
+            self.stats.add_sample(t, contacts.body_i, contacts.body_j, contacts.wall, contacts.point,
+                                  contacts.fn, contacts.vt, contacts.vn, grain_pos=st.pos[act])
+        if self.ck_steps and sim.step_count % self.ck_steps == 0:
+            self.save_state(sim)       # same step as the engine's checkpoint
+
+    def _checkpoint_callback(self, sim) -> None:
+        """Checkpoint steps that are not sample steps (then on_sample does not run)."""
+        if sim.step_count % self.sample_every != 0:
+            self.save_state(sim)
+
+    def steady_state(self) -> dict:
+        """Detect the steady state from the mean speed after the shaft start."""
+        ts = [r for r in self.timeseries if r["t"] >= self.shaft_start]
+        if len(ts) < 4:
+            raise ValueError(f"mill observer: the run ended before the shaft had turned long enough "
+                             f"(shaft start {self.shaft_start} s); raise simulation.duration")
+        t = np.array([r["t"] for r in ts])
+        v = np.array([r["mean_speed_m_s"] for r in ts])
+        tss = detect_steady_state(t, v, window=float(self.p["steady_window"]),
+                                  rel_tol=float(self.p["steady_rel_tol"]), t_min=self.shaft_start)
+        reached = tss is not None
+        if not reached:
+            tss = 0.5 * (self.shaft_start + t[-1])
+            warnings.warn(f"mill observer: no steady state by t = {t[-1]:.3f} s; averaging the last half "
+                          f"of the run after the shaft start (from {tss:.3f} s). Raise simulation.duration.")
+        sel = t >= tss
+        return {"steady_state_s": float(tss), "steady_state_reached": reached,
+                "steady_state_after_start_s": float(tss - self.shaft_start),
+                "mean_speed_steady_m_s": float(v[sel].mean()),
+                "shaft_start_s": self.shaft_start, "rpm": self.rpm}
+
+    def exact_whole_mill(self, t0: float) -> dict:
+        """Whole-mill wear rate from the engine's per-step integrals of
+        Fn*vt*dt between t0 and the end (pp counted on both grains), g/s."""
+        rows = [r for r in self.timeseries if r["t"] >= t0 and "wear_work_pp_J" in r]
+        if len(rows) < 2 or rows[-1]["t"] <= rows[0]["t"]:
+            return {}
+        dt = rows[-1]["t"] - rows[0]["t"]
+        f = self.stats.k / self.stats.h * self.stats.rho * 1e3 / dt
+        return {"abrasion_rate_exact_whole_mill_g_s": {
+            "pp": f * (rows[-1]["wear_work_pp_J"] - rows[0]["wear_work_pp_J"]),
+            "walls": f * (rows[-1]["wear_work_pw_J"] - rows[0]["wear_work_pw_J"])}}
+
+    def finish(self) -> dict:
+        steady = self.steady_state()
+        res = self.stats.result(n_blocks=int(self.p["n_blocks"]), t_from=steady["steady_state_s"])
+        extra = {"sample_every": self.sample_every, "sample_interval_s": self.sample_every * self.stats.dt,
+                 "region_volume_m3": self.stats.region_volume, "grain_volume_m3": self.particle_volume,
+                 "archard": {"K": self.stats.k, "H_Pa": self.stats.h, "rho_kg_m3": self.stats.rho,
+                             "pp_counted_twice": True},
+                 "mill_dimensions": self.dims.to_dict(), "resumed_from_s": self.resumed_from}
+        extra.update(self.exact_whole_mill(res["t_first"]))
+        summary = mill_summary(res, steady, extra)
+        write_all(self.out, res, self.timeseries, summary)
+        self.result = res
+        self.summary_extra = summary
+        return summary
+
+    def on_end(self, sim) -> None:
+        self.finish()
+
+    # ----------------------------------------------------------- checkpoints
+    def save_state(self, sim, path=None) -> Path:
+        path = Path(path or self.out / STATE_FILE)
+        state = {"t": float(sim.t), "step": int(sim.step_count), "stats": self.stats.state_dict(),
+                 "timeseries": self.timeseries, "next_ts": self._next_ts}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump(state, fh)
+        tmp.replace(path)
+        return path
+
+    def load_state(self, sim, path=None) -> bool:
+        """Continue from a saved state taken at or before the simulation's
+        current time; samples after ``sim.t`` are dropped.  False if none."""
+        path = Path(path or self.out / STATE_FILE)
+        if not path.exists():
+            return False
+        with open(path, "rb") as fh:
+            state = pickle.load(fh)
+        if state["t"] > float(sim.t) + 1e-12:
+            warnings.warn(f"{path}: saved at t = {state['t']} s, after the checkpoint (t = {sim.t} s); "
+                          "starting the statistics afresh")
+            return False
+        self.stats.load_state_dict(state["stats"])
+        self.timeseries = state["timeseries"]
+        self._next_ts = state["next_ts"]
+        self.resumed_from = float(sim.t)
+        return True
+
+
+def make_observer(sim, scene, params, out_dir, sample_every: int | None = None):
+    """Factory named in the scene's ``[[observers]]`` table.  Continues a
+    saved state when the simulation was restored from a checkpoint."""
+    data = scene.data if hasattr(scene, "data") else scene
+    if sample_every is None:
+        me = f"{__name__}:make_observer"
+        sample_every = next((o.get("sample_every", 1) for o in data.get("observers", [])
+                             if o.get("factory") == me), 1)
+    obs = MillObserver(sim, data, params, out_dir, sample_every=sample_every)
+    if getattr(sim, "step_count", 0) > 0:
+        obs.load_state(sim)
+    if obs.ck_steps and hasattr(sim, "add_callback"):
+        sim.add_callback(obs._checkpoint_callback, every=obs.ck_steps)
+    return obs
+
+
+def merge_into_summary(out_dir, extra: dict) -> None:
+    """Add the mill's fields to an existing summary.json (for CLIs that
+    write it before the observers finish)."""
+    p = Path(out_dir) / "summary.json"
+    d = json.loads(p.read_text()) if p.exists() else {}
+    d.update(extra)
+    p.write_text(json.dumps(d, indent=2))

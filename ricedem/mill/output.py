@@ -1,0 +1,129 @@
+"""Write the mill's result tables (CONTRACTS.md names and columns).
+
+Only this module knows about files; it takes the plain dict of
+:meth:`ricedem.stats.ContactStatistics.result` plus the time series.
+"""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ricedem.stats import TYPE_NAMES
+
+REGIONS_COLUMNS = ["region", "contact_type", "contact_number", "mean_normal_force_N",
+                   "mean_sliding_distance_m", "abrasion_rate_g_s"]
+REGIONS_ERR_COLUMNS = ["region", "contact_type", "contact_number_err", "mean_normal_force_N_err",
+                       "mean_sliding_distance_m_err", "abrasion_rate_g_s_err"]
+
+
+def _fmt(x) -> str:
+    x = float(x)
+    if not np.isfinite(x):
+        return ""          # no contact of that type in that region: empty cell
+    return repr(x)
+
+
+def _write(path: Path, header, rows) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def write_regions(out: Path, res: dict) -> None:
+    """regions.csv (contracted columns) and regions_err.csv (one standard
+    error per value, same keys)."""
+    rows, erows = [], []
+    n = len(res["contact_number"])
+    for r in range(n):
+        for c, name in enumerate(TYPE_NAMES):
+            rows.append([r + 1, name, _fmt(res["contact_number"][r, c]),
+                         _fmt(res["mean_normal_force_N"][r, c]),
+                         _fmt(res["mean_sliding_distance_m"][r, c]),
+                         _fmt(res["abrasion_rate_g_s"][r, c])])
+            erows.append([r + 1, name, _fmt(res["contact_number_err"][r, c]),
+                          _fmt(res["mean_normal_force_N_err"][r, c]),
+                          _fmt(res["mean_sliding_distance_m_err"][r, c]),
+                          _fmt(res["abrasion_rate_g_s_err"][r, c])])
+    _write(out / "regions.csv", REGIONS_COLUMNS, rows)
+    _write(out / "regions_err.csv", REGIONS_ERR_COLUMNS, erows)
+
+
+def write_porosity(out: Path, res: dict) -> None:
+    por = res.get("porosity")
+    if por is None:
+        raise ValueError("write_porosity: no porosity in the result (grain positions were not sampled)")
+    # the uncertainty goes to summary.json (porosity_err): the contracted columns stay exact
+    _write(out / "porosity.csv", ["region", "porosity"], [[r + 1, _fmt(p)] for r, p in enumerate(por)])
+
+
+def write_velocity_pdf(out: Path, res: dict) -> None:
+    _write(out / "velocity_pdf.csv", ["v_m_s", "density"],
+           [[_fmt(v), _fmt(d)] for v, d in zip(res["pdf_v_m_s"], res["pdf_density"])])
+
+
+def write_grain_wear(out: Path, res: dict) -> None:
+    _write(out / "grain_wear.csv", ["grain", "volume_rate_m3_s"],
+           [[i, _fmt(v)] for i, v in enumerate(res["grain_volume_rate_m3_s"])])
+
+
+def write_timeseries(out: Path, rows: list[dict]) -> None:
+    if not rows:
+        raise ValueError("write_timeseries: no rows")
+    header = list(rows[0])
+    _write(out / "timeseries.csv", header, [[_fmt(r[k]) if k != "phase" else r[k] for k in header] for r in rows])
+
+
+def mill_summary(res: dict, steady: dict, extra: dict | None = None) -> dict:
+    """The mill's part of summary.json (JSON-ready)."""
+    d = {
+        "abrasion_rate_g_s": {"total": res["total_g_s"], **res["by_type_g_s"]},
+        "abrasion_rate_err_g_s": {"total": res["total_g_s_err"], **res["by_type_g_s_err"]},
+        "abrasion_rate_per_region_g_s": [float(x) for x in res["per_region_g_s"]],
+        "abrasion_rate_per_region_err_g_s": [float(x) for x in res["per_region_g_s_err"]],
+        "abrasion_rate_whole_mill_g_s": res["whole_mill_g_s"],
+        "abrasion_rate_whole_mill_err_g_s": res["whole_mill_g_s_err"],
+        "averaging": {"t_from_s": res["t_first"], "t_to_s": res["t_last"], "n_samples": res["n_samples"],
+                      "n_blocks": res["n_blocks"]},
+        "share_contacts_above_breakage": res["share_above_breakage"],
+        "breakage_speed_m_s": res["breakage_speed_m_s"],
+        "vn_mode_m_s": res["vn_mode_m_s"],
+        "vn_mean_m_s": res["vn_mean_m_s"],
+        "n_contacts_sampled": res["n_contacts_sampled"],
+        **steady,
+    }
+    if "porosity" in res:
+        d["porosity"] = [float(x) for x in res["porosity"]]
+        d["porosity_err"] = [float(x) for x in res["porosity_err"]]
+    if extra:
+        d.update(extra)
+    return _jsonable(d)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def write_all(out: Path, res: dict, timeseries: list[dict], summary: dict) -> None:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_regions(out, res)
+    if "porosity" in res:
+        write_porosity(out, res)
+    write_velocity_pdf(out, res)
+    write_grain_wear(out, res)
+    write_timeseries(out, timeseries)
+    (out / "mill_summary.json").write_text(json.dumps(summary, indent=2))

@@ -1,0 +1,219 @@
+"""Collect contact samples over the averaging window and reduce them.
+
+:class:`ContactStatistics` takes one snapshot of the contacts at a time
+(plain arrays, as the engine's ``ContactSample`` carries them) and keeps per
+snapshot sums per region and contact type, so that block averages can be
+formed at the end.  :meth:`ContactStatistics.result` returns plain tables
+(dicts of numpy arrays); writing them is the caller's business.
+
+Definitions (see docs/mill.md):
+
+* contact number (region r, type c): time-averaged number of contacts of
+  type c whose contact point lies in region r;
+* mean normal force: sum of |Fn| over the sampled contacts / their number;
+* mean sliding distance per contact: ``|vt| * dt`` averaged over the sampled
+  contacts, i.e. the sliding distance per time step ``dt``;
+* abrasion rate: ``rho * K/H * <sum_c w_c Fn_c |vt_c|>`` with w = 2 for pp,
+  in g/s.  Only contacts inside the 8 chamber regions count (the seed:
+  'for each contact in the milling chamber');
+* grain wear: each grain's own ``K/H * Fn * |vt|`` from its chamber
+  contacts, time-averaged (m3/s); summed over grains it equals the total.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .archard import H_RICE, K_RICE, RHO_RICE, archard_volume
+from .blocks import block_mean, block_ratio
+from .contacts import N_TYPES, OTHER, PP, TYPE_NAMES, classify, wall_types
+from .porosity import porosity
+from .regions import Regions
+from .velocity import VelocityHistogram
+
+
+class ContactStatistics:
+    """Accumulator for the seed's per-region contact statistics.
+
+    Parameters
+    ----------
+    regions : Regions
+    wall_parts : sequence of str
+        Part name of every wall, indexed like the contacts' ``wall`` column.
+    n_grains : int
+    dt : float
+        Time step, s (turns |vt| into the sliding distance per step).
+    region_volume : array (n,), optional
+        Free volume of each region, m3 (for porosity).
+    particle_volume : float, optional
+        Volume of one grain, m3 (for porosity).
+    """
+
+    def __init__(self, regions: Regions, wall_parts, n_grains: int, dt: float, *,
+                 region_volume=None, particle_volume=None,
+                 k: float = K_RICE, h: float = H_RICE, rho: float = RHO_RICE,
+                 pdf_v_max: float = 12.0, pdf_bins: int = 1200):
+        if not dt > 0:
+            raise ValueError(f"ContactStatistics: dt must be > 0, got {dt}")
+        self.regions = regions
+        self.wall_parts = list(wall_parts)
+        self.types_of_walls = wall_types(self.wall_parts)
+        self.n_grains = int(n_grains)
+        self.dt = float(dt)
+        self.k, self.h, self.rho = float(k), float(h), float(rho)
+        self.region_volume = None if region_volume is None else np.asarray(region_volume, dtype=np.float64)
+        self.particle_volume = particle_volume
+        self.pdf_v_max, self.pdf_bins = pdf_v_max, pdf_bins
+        self.t: list[float] = []
+        self._count: list[np.ndarray] = []
+        self._fn: list[np.ndarray] = []
+        self._ds: list[np.ndarray] = []
+        self._wear: list[np.ndarray] = []        # m3/s per region and type, pp doubled
+        self._wear_all: list[np.ndarray] = []    # m3/s per type over the whole mill (+ other)
+        self._grains_in: list[np.ndarray] = []   # grains per region (centre of mass)
+        self._grains_t: list[float] = []
+        # per-grain wear and the |vn| histogram are kept in chunks of samples,
+        # so that the averaging can start at a chunk boundary chosen later
+        # (the steady state is detected at the end of the run)
+        self.chunk_samples = 50
+        self._chunks: list[dict] = []
+        self._open_chunk()
+
+    def _open_chunk(self) -> None:
+        self._chunk_grain = np.zeros(self.n_grains)
+        self.pdf = VelocityHistogram(self.pdf_v_max, self.pdf_bins)
+        self._chunk_first = len(self.t)
+
+    def close_chunk(self) -> None:
+        """End the current chunk (a later averaging window may start here)."""
+        if len(self.t) > self._chunk_first:
+            self._chunks.append({"first": self._chunk_first, "t0": self.t[self._chunk_first],
+                                 "grain": self._chunk_grain, "pdf_counts": self.pdf.counts,
+                                 "pdf_n": self.pdf.n, "pdf_above": self.pdf.above,
+                                 "pdf_overflow": self.pdf.overflow})
+        self._open_chunk()
+
+    def state_dict(self) -> dict:
+        """Everything needed to continue after a restart (chunk closed first)."""
+        self.close_chunk()
+        return {k: getattr(self, k) for k in ("t", "_count", "_fn", "_ds", "_wear", "_wear_all",
+                                              "_grains_in", "_grains_t", "_chunks")}
+
+    def load_state_dict(self, state: dict) -> None:
+        for k, v in state.items():
+            setattr(self, k, v)
+        self._open_chunk()
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.t)
+
+    def add_sample(self, t: float, body_i, body_j, wall, point, fn, vt, vn, grain_pos=None) -> None:
+        """Add one snapshot of all active contacts (and optionally grain centres)."""
+        nr = self.regions.n
+        body_i = np.asarray(body_i, dtype=np.int64)
+        body_j = np.asarray(body_j, dtype=np.int64)
+        fn = np.clip(np.asarray(fn, dtype=np.float64), 0.0, None)
+        vt = np.abs(np.asarray(vt, dtype=np.float64))
+        point = np.asarray(point, dtype=np.float64).reshape(-1, 3)
+        n = len(fn)
+        for name, a in (("body_i", body_i), ("body_j", body_j), ("vt", vt), ("vn", vn), ("point", point)):
+            if len(a) != n:
+                raise ValueError(f"ContactStatistics.add_sample: {name} has {len(a)} rows, fn has {n}")
+        ctype = classify(body_j, wall, self.types_of_walls)
+        reg = self.regions.index(point)
+        rate = archard_volume(fn, vt, self.k, self.h)            # per grain charged
+        weight = np.where(ctype == PP, 2.0, 1.0)
+        in_ch = (reg >= 0) & (ctype != OTHER)
+        key = reg[in_ch] * N_TYPES + ctype[in_ch]
+        size = nr * N_TYPES
+        self._count.append(np.bincount(key, minlength=size).reshape(nr, N_TYPES).astype(np.float64))
+        self._fn.append(np.bincount(key, weights=fn[in_ch], minlength=size).reshape(nr, N_TYPES))
+        self._ds.append(np.bincount(key, weights=vt[in_ch] * self.dt, minlength=size).reshape(nr, N_TYPES))
+        self._wear.append(np.bincount(key, weights=(weight * rate)[in_ch], minlength=size).reshape(nr, N_TYPES))
+        self._wear_all.append(np.bincount(ctype, weights=weight * rate, minlength=N_TYPES + 1))
+        self.pdf.add(np.asarray(vn)[in_ch])
+        r = rate[in_ch]
+        gi, gj = body_i[in_ch], body_j[in_ch]
+        if n and (body_i.max(initial=-1) >= self.n_grains or body_j.max(initial=-1) >= self.n_grains):
+            raise ValueError(f"ContactStatistics.add_sample: grain index >= n_grains={self.n_grains}")
+        self._chunk_grain += np.bincount(gi, weights=r, minlength=self.n_grains)
+        pp = gj >= 0
+        self._chunk_grain += np.bincount(gj[pp], weights=r[pp], minlength=self.n_grains)
+        if grain_pos is not None:
+            self._grains_in.append(self.regions.count_per_region(np.asarray(grain_pos)).astype(np.float64))
+            self._grains_t.append(float(t))
+        self.t.append(float(t))
+        if len(self.t) - self._chunk_first >= self.chunk_samples:
+            self.close_chunk()
+
+    def result(self, n_blocks: int = 10, t_from: float = -np.inf) -> dict:
+        """Reduce the samples taken at ``t >= t_from``: per-region tables,
+        totals, uncertainties.
+
+        The window starts at the first chunk boundary at or after ``t_from``
+        (chunks hold ``chunk_samples`` samples); ``t_first`` in the result is
+        the time really used.  ``n_blocks`` is reduced to the number of
+        samples when there are fewer.
+        """
+        self.close_chunk()
+        chunks = [c for c in self._chunks if c["t0"] >= t_from]
+        if not chunks:
+            raise ValueError("ContactStatistics.result: no samples in the averaging window "
+                             f"(t >= {t_from}); run longer or start averaging earlier")
+        i0 = chunks[0]["first"]
+        ns = len(self.t) - i0
+        nb = max(1, min(int(n_blocks), ns))
+        count = np.stack(self._count[i0:])
+        fn = np.stack(self._fn[i0:])
+        ds = np.stack(self._ds[i0:])
+        wear = np.stack(self._wear[i0:])
+        grain_sum = np.sum([c["grain"] for c in chunks], axis=0)
+        pdf = VelocityHistogram(self.pdf_v_max, self.pdf_bins)
+        pdf.counts = np.sum([c["pdf_counts"] for c in chunks], axis=0)
+        pdf.n = int(sum(c["pdf_n"] for c in chunks))
+        pdf.above = int(sum(c["pdf_above"] for c in chunks))
+        pdf.overflow = int(sum(c["pdf_overflow"] for c in chunks))
+        t0 = self.t[i0]
+        g = self.rho * 1e3  # m3 -> g
+        cn, cn_err = block_mean(count, nb)
+        mfn, mfn_err = block_ratio(fn, count, nb)
+        mds, mds_err = block_ratio(ds, count, nb)
+        w, w_err = block_mean(wear * g, nb)
+        by_type = wear.sum(axis=1) * g                          # (ns, 3)
+        tot_t, tot_t_err = block_mean(by_type, nb)
+        total, total_err = block_mean(by_type.sum(axis=1), nb)
+        per_reg, per_reg_err = block_mean(wear.sum(axis=2) * g, nb)
+        whole, whole_err = block_mean(np.stack(self._wear_all[i0:]) * g, nb)
+        out = {
+            "n_samples": ns,
+            "n_blocks": nb,
+            "t_first": t0,
+            "t_last": self.t[-1],
+            "contact_number": cn, "contact_number_err": cn_err,
+            "mean_normal_force_N": mfn, "mean_normal_force_N_err": mfn_err,
+            "mean_sliding_distance_m": mds, "mean_sliding_distance_m_err": mds_err,
+            "abrasion_rate_g_s": w, "abrasion_rate_g_s_err": w_err,
+            "total_g_s": float(total), "total_g_s_err": float(total_err),
+            "by_type_g_s": dict(zip(TYPE_NAMES, map(float, tot_t))),
+            "by_type_g_s_err": dict(zip(TYPE_NAMES, map(float, tot_t_err))),
+            "per_region_g_s": per_reg, "per_region_g_s_err": per_reg_err,
+            "whole_mill_g_s": dict(zip(TYPE_NAMES + ("other",), map(float, whole))),
+            "whole_mill_g_s_err": dict(zip(TYPE_NAMES + ("other",), map(float, whole_err))),
+            "grain_volume_rate_m3_s": grain_sum / ns,
+            "pdf_v_m_s": pdf.centers, "pdf_density": pdf.density(),
+            "share_above_breakage": pdf.share_above(),
+            "breakage_speed_m_s": pdf.threshold,
+            "vn_mode_m_s": pdf.mode(),
+            "vn_mean_m_s": pdf.mean(),
+            "n_contacts_sampled": pdf.n,
+        }
+        sel = [g for g, tg in zip(self._grains_in, self._grains_t) if tg >= t0]
+        if sel:
+            gcount = np.stack(sel)
+            mc, mc_err = block_mean(gcount, max(1, min(nb, len(gcount))))
+            out["grains_per_region"] = mc
+            out["grains_per_region_err"] = mc_err
+            if self.region_volume is not None and self.particle_volume:
+                out["porosity"] = porosity(mc, self.region_volume, self.particle_volume)
+                out["porosity_err"] = mc_err * self.particle_volume / self.region_volume
+        return out

@@ -1,0 +1,99 @@
+"""Axial regions of the milling chamber (the seed's section 5.1).
+
+The chamber is cut into ``n`` equal slabs of height ``dz`` from the start of
+the ribs upward.  A point belongs to region ``k`` (0-based) when
+``z0 + k*dz <= z < z0 + (k+1)*dz`` *and* it lies inside the screen's
+horizontal cross-section (a regular polygon, the seed's octagon), so that
+grains in a hopper that surrounds the chamber at the same height are not
+counted.  Points outside every region get index ``-1``.
+
+Pure numpy; no I/O.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+OUTSIDE = -1
+
+
+@dataclass(frozen=True)
+class Regions:
+    """Axial slabs inside a regular-polygon (or circular) screen.
+
+    Parameters
+    ----------
+    z0 : float
+        Height of the bottom of region 1 (the start of the ribs), m.
+    dz : float
+        Height of one region, m (the seed: 10 mm).
+    n : int
+        Number of regions (the seed: 8).
+    apothem : float
+        Inradius of the screen polygon (distance from axis to a side), m.
+        ``inf`` disables the radial test.
+    sides : int
+        Number of polygon sides (8 for the seed's octagon); 0 means a circle
+        of radius ``apothem``.
+    rotation : float
+        Angle (rad) of the outward normal of the first side, measured from +x.
+    center : tuple
+        (x, y) of the shaft axis, m.
+    """
+
+    z0: float
+    dz: float = 10e-3
+    n: int = 8
+    apothem: float = np.inf
+    sides: int = 8
+    rotation: float = 0.0
+    center: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self):
+        if not self.dz > 0:
+            raise ValueError(f"Regions: dz must be > 0, got {self.dz}")
+        if self.n < 1:
+            raise ValueError(f"Regions: n must be >= 1, got {self.n}")
+        if not self.apothem > 0:
+            raise ValueError(f"Regions: apothem must be > 0, got {self.apothem}")
+        if self.sides != 0 and self.sides < 3:
+            raise ValueError(f"Regions: sides must be 0 (circle) or >= 3, got {self.sides}")
+
+    @property
+    def z_top(self) -> float:
+        return self.z0 + self.n * self.dz
+
+    def edges(self) -> np.ndarray:
+        """Region boundaries in z, shape (n+1,)."""
+        return self.z0 + self.dz * np.arange(self.n + 1)
+
+    def inside_screen(self, points: np.ndarray) -> np.ndarray:
+        """Boolean mask: is the point's (x, y) inside the screen cross-section."""
+        p = np.asarray(points, dtype=np.float64)
+        x = p[:, 0] - self.center[0]
+        y = p[:, 1] - self.center[1]
+        if not np.isfinite(self.apothem):
+            return np.ones(len(p), dtype=bool)
+        if self.sides == 0:
+            return x * x + y * y <= self.apothem * self.apothem
+        ang = self.rotation + 2.0 * np.pi * np.arange(self.sides) / self.sides
+        proj = np.outer(x, np.cos(ang)) + np.outer(y, np.sin(ang))
+        return np.all(proj <= self.apothem, axis=1)
+
+    def index(self, points: np.ndarray) -> np.ndarray:
+        """0-based region index of each point, ``-1`` outside all regions."""
+        p = np.asarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"Regions.index: points must have shape (n, 3), got {p.shape}")
+        # 1e-9 of a region absorbs round-off at the boundaries (0.06-0.05)/0.01 < 1
+        k = np.floor((p[:, 2] - self.z0) / self.dz + 1e-9)
+        ok = (k >= 0) & (k < self.n) & self.inside_screen(p)
+        out = np.full(len(p), OUTSIDE, dtype=np.int64)
+        out[ok] = k[ok].astype(np.int64)
+        return out
+
+    def count_per_region(self, points: np.ndarray) -> np.ndarray:
+        """Number of points in each region, shape (n,)."""
+        idx = self.index(points)
+        return np.bincount(idx[idx >= 0], minlength=self.n)[: self.n]
