@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -68,7 +67,8 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
                    mm_per_px: float | None = None, dpi: float | None = None, metric: str = "major",
                    bin_mm: float = 0.25, jobs: int = 1, overlays: bool = True, progress: bool = False,
                    subpixel: bool = True, split: bool = True, downscale: float = 1.0,
-                   min_area_mm2: float = 1.0, log=None) -> MeasureResult:
+                   min_area_mm2: float = 1.0, log=None, backend: str = "auto", scheduler: str | None = None,
+                   resume: bool = True) -> MeasureResult:
     """Measure every kernel in the given photos or folders.
 
     Returns a :class:`MeasureResult` whose ``kernels``, ``images`` and
@@ -76,6 +76,13 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     the same are written there, plus ``overlays/`` and ``psd.png``.
     A photo that cannot be measured becomes an error row; it never stops the
     others.  ``ValueError`` is raised for invalid options.
+
+    Photos are measured one per job: in this process, on a pool of ``jobs``
+    processes, or on Dask (``backend="dask"``, or ``scheduler`` =
+    an existing cluster's address); see :mod:`pipelines.jobs`.  With
+    ``out_dir`` each photo's result is stored in ``out_dir/parts/`` as soon as
+    it is measured, so an interrupted batch re-run with the same options
+    measures only the photos still missing (``resume=False`` measures all).
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
@@ -104,24 +111,36 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     kernels: list[dict] = []
     outlines: dict = {}
     want = bool(out_dir) and overlays
-    tasks = [(p, opts, want) for p in images]
+    store = _PartStore(Path(out_dir) / "parts", (opts, want)) if out_dir else None
+    results: list = [None] * len(images)
+    todo = []
+    for n_, p in enumerate(images):
+        got = store.load(p) if (store is not None and resume) else None
+        if got is not None:
+            results[n_] = got
+        else:
+            todo.append(n_)
     bar = None
-    if progress and len(tasks) > 1:
+    if progress and len(todo) > 1:
         from tqdm import tqdm
-        bar = tqdm(total=len(tasks), unit="photo", desc="measuring")
-    if jobs and jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as ex:
-            results = []
-            for r in ex.map(_one, tasks):
-                results.append(r)
-                if bar:
-                    bar.update()
+        bar = tqdm(total=len(todo), unit="photo", desc="measuring")
+    tasks = [(images[n_], opts, want) for n_ in todo]
+    if jobs and jobs > 1 or scheduler or backend not in ("auto", "serial"):
+        from pipelines.jobs import run_jobs
+        stream = run_jobs(_one, tasks, backend=backend, jobs=jobs, scheduler=scheduler)
     else:
-        results = []
-        for t in tasks:
-            results.append(_one(t))
-            if bar:
-                bar.update()
+        stream = ((i, _one(t), None) for i, t in enumerate(tasks))
+    for i, res, exc in stream:
+        n_ = todo[i]
+        if exc is not None:  # the job itself died (a worker lost twice): an error row, not a stop
+            res = ({"image": str(images[n_]), "status": "error", "error": f"job failed: {exc}",
+                    "mm_per_px": np.nan, "ref_side_px": np.nan, "n_kernels": 0, "n_edge": 0, "n_debris": 0,
+                    "n_rejected": 0, "seconds": 0.0}, [], None)
+        elif store is not None:
+            store.save(images[n_], res)
+        results[n_] = res
+        if bar:
+            bar.update()
     if bar:
         bar.close()
     for (row, ks, extra), p in zip(results, images):
@@ -152,6 +171,46 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     if out_dir:
         write_outputs(result, overlays=overlays)
     return result
+
+
+class _PartStore:
+    """One file per measured photo, written atomically, keyed by the photo and the options.
+
+    A stored result is reused only when the photo file (path, size, mtime),
+    the measuring options and the ricemill version are all unchanged, so a
+    re-run never mixes results made with other settings.
+    """
+
+    def __init__(self, folder: Path, opts):
+        from . import __version__
+        self.folder = folder
+        self.tag = repr((opts, __version__))
+
+    def _key(self, photo: Path) -> tuple[Path, str]:
+        import hashlib
+        st = photo.stat()
+        ident = f"{os.path.abspath(photo)}|{st.st_size}|{st.st_mtime_ns}|{self.tag}"
+        h = hashlib.sha1(ident.encode()).hexdigest()[:16]
+        return self.folder / f"{photo.stem}-{h}.pkl", ident
+
+    def load(self, photo: Path):
+        import pickle
+        try:
+            path, ident = self._key(photo)
+            with open(path, "rb") as fh:
+                stored_ident, res = pickle.load(fh)
+        except (OSError, EOFError, pickle.UnpicklingError, ValueError):
+            return None
+        return res if stored_ident == ident else None
+
+    def save(self, photo: Path, res) -> None:
+        import pickle
+        self.folder.mkdir(parents=True, exist_ok=True)
+        path, ident = self._key(photo)
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        with open(tmp, "wb") as fh:
+            pickle.dump((ident, res), fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
 
 
 def write_outputs(result: MeasureResult, overlays: bool = True) -> None:

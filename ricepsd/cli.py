@@ -36,14 +36,21 @@ def main():
 @click.option("--pixel", is_flag=True, help="Pixel (ImageJ-like) measurement instead of sub-pixel outlines.")
 @click.option("--downscale", default=1.0, show_default=True, type=click.FloatRange(1.0, None),
               help="Reduce the photo by this factor first (faster, less accurate).")
+@click.option("--backend", type=click.Choice(["auto", "serial", "process", "dask"]), default="auto",
+              show_default=True, help="How photos are spread over --jobs workers (dask: pip install 'ricemill[dask]').")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786.")
+@click.option("--fresh", is_flag=True, help="Measure every photo again, ignoring results stored in DIR/parts.")
 @click.option("--quiet", "-q", is_flag=True)
 def measure_cmd(paths, out_dir, ref_mm, ref_shape, mm_per_px, dpi, metric, bin_mm, jobs, no_overlays,
-                min_area_mm2, no_split, pixel, downscale, quiet):
+                min_area_mm2, no_split, pixel, downscale, backend, scheduler, fresh, quiet):
     """Measure the kernels in photos or folders of photos (PATHS).
 
     Writes kernels.csv, images.csv, psd.csv, summary.json, psd.png and
-    overlays/ into --out.  Exit status: 0 all photos measured, 3 some failed,
-    2 bad usage or nothing measurable.
+    overlays/ into --out.  Each photo's result is kept in --out/parts as soon
+    as it is measured; re-running the same command measures only the photos
+    still missing.  Exit status: 0 all photos measured, 3 some failed, 2 bad
+    usage or nothing measurable.
     """
     from .api import measure_images
 
@@ -54,7 +61,8 @@ def measure_cmd(paths, out_dir, ref_mm, ref_shape, mm_per_px, dpi, metric, bin_m
         res = measure_images(list(paths), out_dir=out_dir, ref_mm=ref_mm, ref_shape=ref_shape,
                              mm_per_px=mm_per_px, dpi=dpi, metric=metric, bin_mm=bin_mm, jobs=jobs,
                              overlays=not no_overlays, progress=not quiet, subpixel=not pixel,
-                             split=not no_split, downscale=downscale, min_area_mm2=min_area_mm2, log=err)
+                             split=not no_split, downscale=downscale, min_area_mm2=min_area_mm2, log=err,
+                             backend=backend, scheduler=scheduler, resume=not fresh)
     except ValueError as exc:
         raise click.UsageError(str(exc))
     if len(res.images) == 0:
