@@ -12,6 +12,12 @@ the ``paper`` preset (in % and in combined standard errors).
 
 A preset whose folder already holds a summary.json is not rerun with
 ``--reuse``.
+
+    python benchmarks/bench_mill_presets.py --sampling RUN_DIR
+
+prints, for an existing mill run, the abrasion rate and its block-average
+uncertainty when only every k-th of its contact samples is used (k = 1, 2,
+4, 8, 16): the effect of the sampling interval on the uncertainty.
 """
 from __future__ import annotations
 
@@ -28,8 +34,40 @@ from ricedem.mill.sweep import read_summary, run_one
 PRESETS = ["quick", "small-hopper", "fast-dt", "paper"]
 
 
+def sampling_table(run_dir: Path, n_blocks: int = 10, ks=(1, 2, 4, 8, 16)) -> list[dict]:
+    """Abrasion rate and block error from every k-th contact sample of a run."""
+    import pickle
+
+    import numpy as np
+
+    from ricedem.stats import block_mean
+
+    run_dir = Path(run_dir)
+    state_file = run_dir / "mill_observer_state.pkl"
+    if not state_file.exists():
+        raise FileNotFoundError(f"{state_file}: not found; run with simulation.checkpoint_every > 0")
+    with open(state_file, "rb") as fh:
+        st = pickle.load(fh)["stats"]
+    summ = json.loads((run_dir / "summary.json").read_text())
+    t = np.asarray(st["t"])
+    i0 = int(np.searchsorted(t, summ["averaging"]["t_from_s"] - 1e-12))
+    tot = np.array([w.sum() for w in st["_wear"]])[i0:] * summ["archard"]["rho_kg_m3"] * 1e3
+    dt_s = float(np.median(np.diff(t))) if len(t) > 1 else float("nan")
+    rows = []
+    for k in ks:
+        x = tot[::k]
+        if len(x) < n_blocks:
+            break
+        m, e = block_mean(x, n_blocks)
+        rows.append({"every_k_samples": k, "interval_s": k * dt_s, "n_samples": len(x),
+                     "ar_total_g_s": float(m), "ar_err_g_s": float(e)})
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sampling", default=None, metavar="RUN_DIR",
+                    help="only the sampling-interval table for an existing run")
     ap.add_argument("--rpm", type=float, default=1400.0)
     ap.add_argument("--presets", nargs="+", default=PRESETS)
     ap.add_argument("--scene", default=None, help="scene file or built-in (default vertical-mill)")
@@ -38,6 +76,15 @@ def main(argv=None) -> int:
     ap.add_argument("--set", dest="sets", action="append", default=[], help="extra scene override")
     ap.add_argument("--json", default=None, help="write the table as JSON here")
     a = ap.parse_args(argv)
+    if a.sampling:
+        rows = sampling_table(Path(a.sampling))
+        print(f"{'k':>3s} {'interval s':>11s} {'samples':>8s} {'Ar g/s':>11s} {'+- g/s':>10s}")
+        for r in rows:
+            print(f"{r['every_k_samples']:3d} {r['interval_s']:11.2e} {r['n_samples']:8d} "
+                  f"{r['ar_total_g_s']:11.5g} {r['ar_err_g_s']:10.2g}")
+        if a.json:
+            Path(a.json).write_text(json.dumps({"run": a.sampling, "rows": rows}, indent=2))
+        return 0
     out = Path(a.out)
     rows = []
     for p in a.presets:

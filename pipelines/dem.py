@@ -205,6 +205,11 @@ def check_run_dir(path: Path, what: str = "--dem") -> dict:
         raise InputError(f"{what} {summ}: format_version {fv} is not supported (this ricemill reads "
                          f"{', '.join(map(str, SUPPORTED_FORMAT_VERSIONS))}); rerun it with a matching "
                          "ricedem or upgrade ricemill")
+    status = s.get("status", "ok")
+    if status != "ok":
+        why = str(s.get("error") or "").splitlines()[0][:160] if s.get("error") else ""
+        raise InputError(f"{what} {summ}: the run did not finish (status {status}{': ' + why if why else ''}); "
+                         "rerun it (a smaller --set simulation.dt helps an unstable run)")
     rate = s.get("abrasion_rate_g_s")
     if not isinstance(rate, dict) or not _num(rate.get("total")):
         raise InputError(f"{what} {summ}: no abrasion_rate_g_s.total, so not a mill run; "
@@ -309,8 +314,12 @@ def default_cache_root() -> Path:
     return Path(base) / "ricemill"
 
 
-def cache_dir_for(cache_root: Path, scene: str = DEFAULT_SCENE) -> Path:
-    return Path(cache_root) / "dem" / f"{scene}-v{ricemill_version()}-{_scene_fingerprint(scene)}"
+DEFAULT_FIDELITY = "quick"
+
+
+def cache_dir_for(cache_root: Path, scene: str = DEFAULT_SCENE, fidelity: str | None = DEFAULT_FIDELITY) -> Path:
+    tag = f"-{fidelity}" if fidelity else ""
+    return Path(cache_root) / "dem" / f"{scene}{tag}-v{ricemill_version()}-{_scene_fingerprint(scene)}"
 
 
 def ricedem_command() -> list[str]:
@@ -320,21 +329,18 @@ def ricedem_command() -> list[str]:
     return [sys.executable, "-c", "import sys; from ricedem.cli import main; sys.exit(main())"]
 
 
-def _run_streaming(cmd, timeout_s, log, log_file):
-    """Run ``cmd``, passing its output lines to ``log`` and ``log_file``.
+def _run_streaming(cmd, timeout_s, log, log_file, every_s: float = 15.0):
+    """Run ``cmd``; its output goes to ``log_file`` and, at most every ``every_s``, to ``log``.
 
+    Progress bars that redraw with carriage returns are split into lines too.
     Returns (exit status or None if it could not start, output lines, timed out).
     """
+    import re
     import threading
     try:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                start_new_session=True)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     except OSError as exc:
         return None, [str(exc)], False
-    lines: list[str] = []
-    fh = open(log_file, "w") if log_file is not None else None
-    if fh:
-        fh.write(f"$ {' '.join(cmd)}\n")
     fired = threading.Event()
 
     def _kill():  # the process group we started, nothing else
@@ -346,15 +352,35 @@ def _run_streaming(cmd, timeout_s, log, log_file):
 
     timer = threading.Timer(timeout_s, _kill)
     timer.start()
+    lines: list[str] = []
+    fh = open(log_file, "w") if log_file is not None else None
+    last_log = 0.0
+    buf = b""
     try:
-        for line in proc.stdout:
-            line = line.rstrip("\n")
-            lines.append(line)
+        if fh:
+            fh.write(f"$ {' '.join(cmd)}\n")
+        while True:
+            chunk = os.read(proc.stdout.fileno(), 4096)
+            if not chunk:
+                break
+            buf += chunk
+            parts = re.split(rb"[\r\n]", buf)
+            buf = parts.pop()
+            for raw in parts:
+                line = raw.decode("utf-8", "replace").rstrip()
+                if not line:
+                    continue
+                lines.append(line)
+                if fh:
+                    fh.write(line + "\n")
+                    fh.flush()
+                if time.time() - last_log >= every_s:
+                    log(f"  ricedem: {line.strip()[:160]}")
+                    last_log = time.time()
+        if buf.strip():
+            lines.append(buf.decode("utf-8", "replace").rstrip())
             if fh:
-                fh.write(line + "\n")
-                fh.flush()
-            if line.strip():
-                log(f"  ricedem: {line.strip()[:160]}")
+                fh.write(lines[-1] + "\n")
         rc = proc.wait()
     finally:
         timer.cancel()
@@ -362,15 +388,19 @@ def _run_streaming(cmd, timeout_s, log, log_file):
         if fh:
             fh.write(f"# exit {proc.returncode}\n")
             fh.close()
+        proc.stdout.close()
+    if lines and not timed_out and time.time() - last_log < every_s and rc != 0:
+        log(f"  ricedem: {lines[-1].strip()[:160]}")
     return rc, lines, timed_out
 
 
-def run_default(cache_root: Path, *, timeout_s: float = 1800, log=print, log_file: Path | None = None):
+def run_default(cache_root: Path, *, fidelity: str | None = DEFAULT_FIDELITY, timeout_s: float = 1800, log=print,
+                log_file: Path | None = None):
     """The default mill run, reused from the cache when the scene and version match.
 
     Returns ``(DemSet | None, reason)``; the reason says why it is missing.
     """
-    target = cache_dir_for(cache_root)
+    target = cache_dir_for(cache_root, DEFAULT_SCENE, fidelity)
     if (target / "summary.json").is_file():
         try:
             ds = load_dem([target], source=f"cached default run {target}")
@@ -381,8 +411,9 @@ def run_default(cache_root: Path, *, timeout_s: float = 1800, log=print, log_fil
     tmp = target.with_name(target.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
-    cmd = ricedem_command() + ["simulate", "--out", str(tmp)]
-    log(f"ricemill: running the DEM ({' '.join(cmd[-3:])}); cached afterwards in {target}")
+    cmd = ricedem_command() + ["simulate", "--out", str(tmp)] + (["--fidelity", fidelity] if fidelity else [])
+    log(f"ricemill: running the DEM (ricedem simulate{' --fidelity ' + fidelity if fidelity else ''}), "
+        f"cached afterwards in {target}; its output goes to {log_file or 'nowhere'}")
     t0 = time.time()
     rc, lines, timed_out = _run_streaming(cmd, timeout_s, log, log_file)
     if timed_out:

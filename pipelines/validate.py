@@ -51,6 +51,7 @@ class Options:
     no_dem: bool = False
     cache_dir: Path | None = None
     dem_timeout: float = 1800.0
+    fidelity: str | None = dem_mod.DEFAULT_FIDELITY
 
 
 @dataclass
@@ -156,7 +157,8 @@ def run(o: Options, log=lambda m: print(m, file=sys.stderr)) -> dict:
         ds, reason = None, "--no-dem given"
     else:
         root = Path(o.cache_dir) if o.cache_dir else dem_mod.default_cache_root()
-        ds, reason = dem_mod.run_default(root, timeout_s=o.dem_timeout, log=log, log_file=out / "dem.log")
+        ds, reason = dem_mod.run_default(root, fidelity=o.fidelity or None, timeout_s=o.dem_timeout, log=log,
+                                         log_file=out / "dem.log")
         if ds is None:
             log(f"ricemill: DEM unavailable ({reason}); judging from the photos only")
 

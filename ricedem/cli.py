@@ -1,5 +1,103 @@
+"""`ricedem` command line: thin click wrappers around plain functions.
+
+Commands: `simulate` (ricedem.run.simulate_scene), `verify` (ricedem.verify.run_all).
+Exit codes: 0 ok, 2 bad scene/usage (one line, no traceback), 3 verification failed,
+4 the run became unstable (last good state written).
+Other command modules register themselves below (see `_register_extra`).
+"""
+from __future__ import annotations
+
+import json
+import sys
+
 import click
+
 
 @click.group()
 def main():
-    """ricedem: DEM simulation of a rice mill (work in progress)."""
+    """ricedem: DEM simulation of a rice mill (Hertz-Mindlin, multi-sphere grains, meshes)."""
+
+
+def _fail(msg, code=2):
+    click.echo(f"ricedem: error: {msg}", err=True)
+    sys.exit(code)
+
+
+@main.command()
+@click.argument("scene", required=False, default="vertical-mill")
+@click.option("--rpm", type=float, default=None, help="speed of the driven rotating walls (rpm)")
+@click.option("--out", "out", default="ricedem-out", show_default=True, help="output folder")
+@click.option("--duration", type=float, default=None, help="simulated time (s); default from the scene")
+@click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE",
+              help="override a scene value, e.g. --set simulation.dt=1e-5 (repeatable)")
+@click.option("--fidelity", default=None, help="apply the scene's [fidelity.NAME] preset")
+@click.option("--resume", is_flag=True, help="continue from OUT/checkpoint.npz (same command line)")
+@click.option("--vtk-every", type=float, default=None, help="write a VTU frame every S seconds")
+@click.option("--checkpoint-every", type=float, default=None, help="checkpoint interval (s)")
+@click.option("--force-dt", is_flag=True, help="accept a dt above the Rayleigh limit")
+@click.option("--threads", type=int, default=None, help="Numba threads (default: all cores)")
+@click.option("--no-progress", is_flag=True, help="no progress bar")
+def simulate(scene, rpm, out, duration, sets, fidelity, resume, vtk_every, checkpoint_every,
+             force_dt, threads, no_progress):
+    """Run SCENE (a TOML file or a built-in name; default vertical-mill) into --out."""
+    from .engine import InstabilityError, TimeStepError
+    from .run import simulate_scene
+    from .scene import SceneError, load_scene
+    overrides = {}
+    for s in sets:
+        if "=" not in s:
+            _fail(f"--set {s!r}: expected KEY.PATH=VALUE")
+        k, v = s.split("=", 1)
+        overrides[k.strip()] = v.strip()
+    if force_dt:
+        overrides["simulation.force_dt"] = "true"
+    try:
+        sc = load_scene(scene, overrides=overrides, fidelity=fidelity)
+        summ = simulate_scene(sc, out, duration=duration, rpm=rpm, resume=resume,
+                              vtk_every=vtk_every, progress=not no_progress, threads=threads,
+                              checkpoint_every=checkpoint_every)
+    except (SceneError, TimeStepError) as exc:
+        _fail(str(exc), 2)
+    except InstabilityError as exc:
+        _fail(f"{exc} -- last good state written to {out}/last_good_particles.csv", 4)
+    except OSError as exc:
+        _fail(f"{exc.filename or ''}: {exc.strerror}", 2)
+    click.echo(f"ricedem: {summ['steps']} steps, {summ['simulated_s']:.4g} s simulated in "
+               f"{summ['wall_s']:.1f} s ({summ['particle_steps_per_s']:.3g} particle-steps/s); "
+               f"results in {out}", err=True)
+
+
+@main.command()
+@click.option("--json", "as_json", is_flag=True, help="print the table as JSON")
+@click.option("--case", "cases", multiple=True, help="run only these cases (repeatable)")
+def verify(as_json, cases):
+    """Analytical single-contact benchmarks (Chung & Ooi 2011 tests 1-8 and more)."""
+    from .verify import CASES, run_all
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        _fail(f"--case {unknown[0]!r}: known cases: {', '.join(CASES)}")
+    rows = run_all(list(cases) or None)
+    ok = all(r.ok for r in rows)
+    if as_json:
+        click.echo(json.dumps({"pass": ok, "rows": [r.as_dict() for r in rows]}, indent=2))
+    else:
+        w = max(len(r.case) for r in rows)
+        q = max(len(r.quantity) for r in rows)
+        click.echo(f"{'case':<{w}}  {'quantity':<{q}}  {'expected':>12}  {'got':>12}  {'error':>9}  {'tol':>8}")
+        for r in rows:
+            click.echo(f"{r.case:<{w}}  {r.quantity:<{q}}  {r.expected:>12.6g}  {r.got:>12.6g}  "
+                       f"{r.error:>9.2e}  {r.tol:>8.1e}  {'ok' if r.ok else 'FAIL'}")
+        click.echo(f"{sum(r.ok for r in rows)}/{len(rows)} within tolerance")
+    sys.exit(0 if ok else 3)
+
+
+def _register_extra():
+    """Commands that live in other modules (e.g. `sweep` from ricedem.mill) add themselves here."""
+    from .mill.cli_sweep import sweep   # `ricedem sweep` (the mill's Eq. 7 speed sweep)
+    main.add_command(sweep)
+
+
+_register_extra()
+try:  # `ricedem export liggghts` / `ricedem analyze liggghts` (ricedem/liggghts, issue 6)
+    from .liggghts.cli import register as _register_liggghts; _register_liggghts(main)  # noqa: E702
+except ImportError: pass  # noqa: E701  an import failure there must not break the other commands

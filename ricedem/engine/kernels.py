@@ -7,16 +7,41 @@ Compile-time flags (``numba.literally``), one cached specialisation per combinat
   wear  -- per-contact F_n, |v_t|, |v_n| bookkeeping and work sums ("wear")
   grav  -- gravity ("gravity")
   clumps -- multi-sphere bodies present (quaternion integration, sphere offsets)
-A term whose flag is off is pruned at compile time, so it runs no code.
+A term whose flag is off is pruned at compile time, so it runs no code. (Whether mesh walls
+exist is a run-time branch: it is geometry, not a force term.)
 
 All prange loops are in gather form (iteration i writes only slot i), so results are bitwise
 identical for any thread count.
 """
+import hashlib
 import math
+from pathlib import Path
 
 import numba
 import numpy as np
 from numba import njit, prange
+
+
+def _invalidate_stale_cache():
+    """Numba's cache of this module does not notice edits of the inlined contact terms in
+    ../contact/*.py; drop our cached kernels when those files (or this one) change."""
+    here = Path(__file__).resolve()
+    deps = [here] + sorted((here.parent.parent / "contact").glob("*.py"))
+    h = hashlib.sha1(b"".join(p.read_bytes() for p in deps)).hexdigest()
+    cache = here.parent / "__pycache__"
+    stamp = cache / "kernels.deps"
+    try:
+        if stamp.exists() and stamp.read_text() == h:
+            return
+        cache.mkdir(exist_ok=True)
+        for f in cache.glob("kernels.*.nb[ic]"):
+            f.unlink()
+        stamp.write_text(h)
+    except OSError:
+        pass
+
+
+_invalidate_stale_cache()
 
 from ..contact.hertz import normal_force
 from ..contact.rolling import rolling_torque
@@ -254,7 +279,6 @@ def sphere_forces(tang, cap, roll, wear, has_mesh,
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
-    numba.literally(has_mesh)
     S = spos.shape[0]
     for s in prange(S):
         fx = 0.0

@@ -47,52 +47,37 @@ def cell_sort(spos, sact, lo, inv_h, nx, ny, nz):
 
 
 @njit(parallel=True, cache=True)
-def count_pairs(spos, srad, sbody, cell, cstart, order, nx, ny, nz, skin, counts):
-    S = spos.shape[0]
-    for i in prange(S):
-        n = 0
-        c = cell[i]
-        if c >= 0:
-            ix = c % nx
-            iy = (c // nx) % ny
-            iz = c // (nx * ny)
-            for dz in range(-1, 2):
-                jz = iz + dz
-                if jz < 0 or jz >= nz:
-                    continue
-                for dy in range(-1, 2):
-                    jy = iy + dy
-                    if jy < 0 or jy >= ny:
-                        continue
-                    for dx in range(-1, 2):
-                        jx = ix + dx
-                        if jx < 0 or jx >= nx:
-                            continue
-                        cc = (jz * ny + jy) * nx + jx
-                        for q in range(cstart[cc], cstart[cc + 1]):
-                            j = order[q]
-                            if j <= i or sbody[j] == sbody[i]:
-                                continue
-                            ex = spos[j, 0] - spos[i, 0]
-                            ey = spos[j, 1] - spos[i, 1]
-                            ez = spos[j, 2] - spos[i, 2]
-                            cut = srad[i] + srad[j] + skin
-                            if ex * ex + ey * ey + ez * ez < cut * cut:
-                                n += 1
-        counts[i] = n
+def gather_sorted(order, spos, srad, sbody, ps, rs, bs):
+    """Copy positions, radii and bodies into cell order (contiguous neighbour scans)."""
+    for q in prange(order.shape[0]):
+        s = order[q]
+        ps[q, 0] = spos[s, 0]
+        ps[q, 1] = spos[s, 1]
+        ps[q, 2] = spos[s, 2]
+        rs[q] = srad[s]
+        bs[q] = sbody[s]
 
 
 @njit(parallel=True, cache=True)
-def fill_pairs(spos, srad, sbody, cell, cstart, order, nx, ny, nz, skin, pstart, pi, pj):
-    S = spos.shape[0]
-    for i in prange(S):
-        k = pstart[i]
+def scan_pairs(fill, ps, rs, bs, order, cell, cstart, nx, ny, nz, skin, counts, pstart, pi, pj):
+    """fill=False: count the pairs (i<j, other body, gap < skin) of each sphere i into counts[i];
+    fill=True: write them at pstart[i]. Loops run over spheres in cell order."""
+    n = order.shape[0]
+    for q in prange(n):
+        i = order[q]
         c = cell[i]
-        if c < 0:
-            continue
         ix = c % nx
         iy = (c // nx) % ny
         iz = c // (nx * ny)
+        xi = ps[q, 0]
+        yi = ps[q, 1]
+        zi = ps[q, 2]
+        ri = rs[q] + skin
+        bi = bs[q]
+        k = 0
+        if fill:
+            k = pstart[i]
+        m = 0
         for dz in range(-1, 2):
             jz = iz + dz
             if jz < 0 or jz >= nz:
@@ -101,23 +86,26 @@ def fill_pairs(spos, srad, sbody, cell, cstart, order, nx, ny, nz, skin, pstart,
                 jy = iy + dy
                 if jy < 0 or jy >= ny:
                     continue
-                for dx in range(-1, 2):
-                    jx = ix + dx
-                    if jx < 0 or jx >= nx:
+                base = (jz * ny + jy) * nx
+                x0 = max(ix - 1, 0)
+                x1 = min(ix + 1, nx - 1)
+                # cells x0..x1 of this row are contiguous in the sorted order
+                for q2 in range(cstart[base + x0], cstart[base + x1 + 1]):
+                    j = order[q2]
+                    if j <= i or bs[q2] == bi:
                         continue
-                    cc = (jz * ny + jy) * nx + jx
-                    for q in range(cstart[cc], cstart[cc + 1]):
-                        j = order[q]
-                        if j <= i or sbody[j] == sbody[i]:
-                            continue
-                        ex = spos[j, 0] - spos[i, 0]
-                        ey = spos[j, 1] - spos[i, 1]
-                        ez = spos[j, 2] - spos[i, 2]
-                        cut = srad[i] + srad[j] + skin
-                        if ex * ex + ey * ey + ez * ez < cut * cut:
+                    ex = ps[q2, 0] - xi
+                    ey = ps[q2, 1] - yi
+                    ez = ps[q2, 2] - zi
+                    cut = ri + rs[q2]
+                    if ex * ex + ey * ey + ez * ez < cut * cut:
+                        if fill:
                             pi[k] = i
                             pj[k] = j
                             k += 1
+                        m += 1
+        if not fill:
+            counts[i] = m
 
 
 @njit(cache=True)
@@ -340,3 +328,22 @@ def transfer_walls(old_wstart, old_wall, old_elem, old_hist, old_side, wstart, w
                     whist[k, 2] = old_hist[q, 2]
                     wside[k] = old_side[q]
                     break
+
+
+@njit(parallel=True, cache=True)
+def move_mesh(tri_v0, tri_n0, t0, t1, R, c, off, tri_v, tri_n):
+    """tri_v = R (tri_v0 - c) + c + off and tri_n = R tri_n0 for triangles t0..t1."""
+    for t in prange(t0, t1):
+        for k in range(3):
+            x = tri_v0[t, k, 0] - c[0]
+            y = tri_v0[t, k, 1] - c[1]
+            z = tri_v0[t, k, 2] - c[2]
+            tri_v[t, k, 0] = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + c[0] + off[0]
+            tri_v[t, k, 1] = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + c[1] + off[1]
+            tri_v[t, k, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + c[2] + off[2]
+        x = tri_n0[t, 0]
+        y = tri_n0[t, 1]
+        z = tri_n0[t, 2]
+        tri_n[t, 0] = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z
+        tri_n[t, 1] = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
+        tri_n[t, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z

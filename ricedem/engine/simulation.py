@@ -102,8 +102,7 @@ def _load_callable(spec, what):
 
 class Simulation:
     def __init__(self, scene: Scene, threads: int | None = None):
-        if threads:
-            numba.set_num_threads(int(threads))
+        self._threads_req = int(threads) if threads else None
         self.scene = scene
         d = scene.data
         sim = d["simulation"]
@@ -154,9 +153,11 @@ class Simulation:
         self.rng = np.random.default_rng(sim["seed"])
         self._fac_inserted = [0] * len(d["factories"])
         self._insert_due(initial=True)
+        # small systems run faster on one thread (thread wake-up costs more than the work)
+        self.threads = self._threads_req or (1 if self.S < 4000 else numba.config.NUMBA_NUM_THREADS)
         self.state = State(self)
         self.spheres = Spheres(self)
-        self._last_good = None
+        self._last_good = self.snapshot()
 
     # ------------------------------------------------------------------ construction
     def _body_list(self, d):
@@ -324,7 +325,12 @@ class Simulation:
             self.tri_vid = np.zeros((0, 3), np.int64)
             self.tri_wall = np.zeros(0, np.int64)
         self.tri_v = self.tri_v0.copy()
-        self.tri_n = np.zeros((ntri, 3))
+        n0 = np.cross(self.tri_v0[:, 1] - self.tri_v0[:, 0], self.tri_v0[:, 2] - self.tri_v0[:, 0])
+        ln = np.linalg.norm(n0, axis=1)
+        ln[ln == 0] = 1.0
+        self.tri_n0 = np.ascontiguousarray(n0 / ln[:, None])
+        self.tri_n = self.tri_n0.copy()
+        self._mesh_placed = False
         self.tri_wear = np.zeros(ntri)
         self.has_mesh = ntri > 0
         self.analytic_walls = np.array([i for i in range(self.W) if self.wall_type[i] != 2], np.int64)
@@ -400,19 +406,11 @@ class Simulation:
                     g[0:3] = R @ (p - c) + c
                     g[3:6] = R @ a
                 g[0:3] += off
-            elif w["type"] == "mesh":
-                t0, t1 = self.tri_offset[i], self.tri_offset[i + 1]
-                v0 = self.tri_v0[t0:t1]
-                if R is not None:
-                    self.tri_v[t0:t1] = (v0 - c) @ R.T + c + off
-                else:
-                    self.tri_v[t0:t1] = v0 + off
-        if self.T:
-            tv = self.tri_v
-            n = np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0])
-            ln = np.linalg.norm(n, axis=1)
-            ln[ln == 0] = 1.0
-            self.tri_n[:] = n / ln[:, None]
+            elif w["type"] == "mesh" and (mot or not self._mesh_placed):
+                t0, t1 = int(self.tri_offset[i]), int(self.tri_offset[i + 1])
+                NB.move_mesh(self.tri_v0, self.tri_n0, t0, t1, np.eye(3) if R is None else R,
+                             np.asarray(c, float), np.asarray(off, float), self.tri_v, self.tri_n)
+        self._mesh_placed = True
 
     def _wall_disp(self):
         """Largest displacement of any wall point since the last list build."""
@@ -540,15 +538,21 @@ class Simulation:
         nx, ny, nz = self.nc
         cell, cstart, order = NB.cell_sort(self.spos, sact, self.lo, self.inv_h, nx, ny, nz)
         counts = np.zeros(S, np.int64)
-        NB.count_pairs(self.spos, self.srad, self.sbody, cell, cstart, order, nx, ny, nz,
-                       self.skin, counts)
+        no = len(order)
+        ps = np.empty((no, 3))
+        rs = np.empty(no)
+        bs = np.empty(no, np.int64)
+        NB.gather_sorted(order, self.spos, self.srad, self.sbody, ps, rs, bs)
+        dummy = np.zeros(0, np.int64)
+        NB.scan_pairs(False, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
+                      dummy, dummy, dummy)
         pstart = np.zeros(S + 1, np.int64)
         np.cumsum(counts, out=pstart[1:])
         P = int(pstart[-1])
         pi = np.empty(P, np.int64)
         pj = np.empty(P, np.int64)
-        NB.fill_pairs(self.spos, self.srad, self.sbody, cell, cstart, order, nx, ny, nz,
-                      self.skin, pstart, pi, pj)
+        NB.scan_pairs(True, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
+                      pstart, pi, pj)
         tstart, tlist = NB.transpose(pj, S)
         hist = np.empty((P, 3))
         NB.transfer_pairs(self.pstart, self.pj, self.phist, pstart, pj, hist, self._reset)
@@ -583,6 +587,7 @@ class Simulation:
             self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside = wstart, wc_wall, wc_elem, whist, wside
             self._alloc_wall_out(E)
         self.sref[:] = self.spos
+        self.disp2[:] = 0.0
         self._wall_state_ref[:] = self._wall_state
         self._wall_geo_ref = self.wall_geo.copy()
         self._reset[:] = False
@@ -688,6 +693,7 @@ class Simulation:
         self._force_rebuild = True
 
     def step(self, n=1):
+        numba.set_num_threads(self.threads)
         for _ in range(n):
             self._step()
 
@@ -706,7 +712,7 @@ class Simulation:
                       self.phist, self.spos, self.srad, self.sbody, self.smat, self.svel,
                       self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
                       self.pf, self.pti, self.ptj, self.povl, self.pfn, self.pvt, self.pvn)
-        K.call(K.sphere_forces, 5, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.has_mesh,
+        K.call(K.sphere_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.has_mesh,
                         self.pstart, self.tstart, self.tlist, self.pf, self.pti, self.ptj,
                         self.povl, self.pfn, self.pvt,
                         self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
@@ -751,9 +757,12 @@ class Simulation:
             cause = f"body left the domain {self.lo.tolist()} .. {self.hi.tolist()}"
         tc_hint = (f"dt = {self.dt:g} s is {self.dt / self.t_rayleigh:.2f} x the Rayleigh time; "
                    f"fastest body {vmax:.3g} m/s")
-        likely = ("dt too large or speed too high" if fl != 2 else
-                  "a wall missing or too soft, speed too high, or simulation.domain too small "
-                  "(or set simulation.on_leave = \"remove\")")
+        frac = self.scene.data["simulation"]["dt_max_fraction"]
+        likely = "dt too large or speed too high" if fl != 2 else (
+            "a wall missing or too soft, speed too high, or simulation.domain too small "
+            "(or set simulation.on_leave = \"remove\")")
+        if self.dt > frac * self.t_rayleigh:
+            likely = f"dt too large (forced above {frac:g} x the Rayleigh time); or " + likely
         msg = (f"unstable at step {self.step_count} (t = {self.t:.6g} s): body {b}: {cause}. "
                f"Likely cause: {likely} ({tc_hint}); body {b} at "
                f"{np.round(self.bpos[b], 6).tolist()} moving {np.round(self.bvel[b], 4).tolist()} m/s")
@@ -806,13 +815,13 @@ class Simulation:
                        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}] {postfix}")
         ck_steps = int(round(checkpoint_every / self.dt)) if checkpoint_every else 0
         fr_steps = int(round(frame_every / self.dt)) if frame_every else 0
+        numba.set_num_threads(self.threads)
         t0 = time.perf_counter()
-        ps = 0
         last_upd = 0
+        last_bar = t0
         try:
             for k in range(nsteps):
                 self._step()
-                ps += self.n_spheres_active if self.S < 2000 else self.S
                 if self.scene.data["factories"] and self.step_count % 20 == 0:
                     self._insert_due()
                 for fn, every in self.callbacks:
@@ -831,8 +840,10 @@ class Simulation:
                     on_frame(self)
                 if ck_steps and checkpoint and self.step_count % ck_steps == 0:
                     self.save_checkpoint(checkpoint)
-                if bar is not None and (k - last_upd >= 50 or k == nsteps - 1):
-                    el = time.perf_counter() - t0
+                if bar is not None and (k == nsteps - 1 or (k & 63) == 0
+                                        and time.perf_counter() - last_bar > 0.5):
+                    last_bar = time.perf_counter()
+                    el = last_bar - t0
                     bar.update(k + 1 - last_upd)
                     last_upd = k + 1
                     bar.set_postfix_str(f"t={self.t:.4g}s {self.n_active * (k + 1) / max(el, 1e-9):.3g} particle-steps/s")
@@ -879,7 +890,7 @@ class Simulation:
         self._reset = np.zeros(self.S, np.bool_)
         self._update_walls(self.t)
         # forces of the last step are needed for the first half kick: bF/bT are in the state
-        self._last_good = None
+        self._last_good = self.snapshot()
 
     def save_checkpoint(self, path):
         d = self.snapshot()
@@ -905,7 +916,7 @@ class Simulation:
                 "n_particles": self.n_active, "n_spheres": self.n_spheres_active,
                 "effects": self.effects, "rayleigh_time_s": self.t_rayleigh,
                 "dt_over_rayleigh": self.dt / self.t_rayleigh, "neighbour_rebuilds": self.n_rebuilds,
-                "n_contacts": self.n_contacts(), "threads": numba.get_num_threads()}
+                "n_contacts": self.n_contacts(), "threads": self.threads}
 
 
 def _quat_to_mat(q):

@@ -55,7 +55,10 @@ class MillDimensions:
     screen_sides: int = 8                  # (T2) octagonal
     screen_rotation: float = 0.0           # (choice) angle of the first face normal from +x, rad
     segments: int = 48                     # (choice) facets of the shaft / hopper circles
-    max_edge: float = 5 * MM               # (choice) longest triangle edge on flat walls
+    max_edge: float = 1.0                  # (choice) longest triangle edge on flat walls (1 m: no
+                                           # subdivision; few triangles keep the moving-wall update cheap)
+    screw_segments_per_turn: int = 24      # (choice) facets of one screw turn
+    rib_dz: float = 4 * MM                 # (choice) axial facet length of the twisted ribs
     region_height: float = 10 * MM         # (seed 5.1) eight regions of 10 mm
     n_regions: int = 8
 

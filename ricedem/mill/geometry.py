@@ -196,7 +196,7 @@ def screw(d: MillDimensions):
     turns = (d.rib_z0 - d.screw_z0 - t) / d.screw_pitch
     if turns <= 0:
         raise ValueError("screw: no room for a flight between screw_z0 and rib_z0")
-    n = max(8, int(math.ceil(turns * 48)))
+    n = max(8, int(math.ceil(turns * d.screw_segments_per_turn)))
     s = np.linspace(0.0, turns * 2 * np.pi, n + 1)
     hand = -1.0 if d.screw_hand == "left" else 1.0
     phi = hand * s
@@ -226,7 +226,7 @@ def ribs(d: MillDimensions):
         zk = d.rib_z0 + d.rib_straight
         for za, zb in ((d.rib_z0, zk), (zk, d.rib_top)):
             w = d.rib_horizontal_width(0.5 * (za + zb))
-            n = max(2, int(math.ceil((zb - za) / 2e-3)))
+            n = max(2, int(math.ceil((zb - za) / d.rib_dz)))
             z = np.linspace(za, zb, n + 1)
             section = np.array([[r_in, -w / 2 / r_in, 0], [r_out, -w / 2 / r_out, 0],
                                 [r_out, w / 2 / r_out, 0], [r_in, w / 2 / r_in, 0]])
@@ -247,7 +247,7 @@ def housing(d: MillDimensions):
 def hopper(d: MillDimensions):
     """Closed container (floor, wall, lid), normals pointing inward."""
     return closed_cylinder(d.hopper_diameter / 2, 0.0, d.hopper_height, d.segments,
-                           max(d.max_edge, 8e-3), outward=False)
+                           d.max_edge, outward=False)
 
 
 _BUILDERS = {"shaft": shaft, "screw": screw, "ribs": ribs, "screen": screen,

@@ -232,6 +232,8 @@ class MillObserver:
 
     def on_end(self, sim) -> None:
         self.finish()
+        if self.ck_steps:
+            self.save_state(sim)      # the engine writes its final checkpoint too
 
     # ----------------------------------------------------------- checkpoints
     def save_state(self, sim, path=None) -> Path:

@@ -47,8 +47,9 @@ class Row:
         return bool(np.isfinite(self.got)) and self.error <= self.tol
 
     def as_dict(self):
-        return {"case": self.case, "quantity": self.quantity, "expected": self.expected,
-                "got": self.got, "error": self.error, "tolerance": self.tol, "pass": self.ok}
+        return {"case": self.case, "quantity": self.quantity, "expected": float(self.expected),
+                "got": float(self.got), "error": float(self.error), "tolerance": float(self.tol),
+                "pass": bool(self.ok)}
 
 
 def _mat(name, E, nu, rho):

@@ -29,6 +29,7 @@ def test_run_and_sweep_load(tmp_path):
     ("column", "missing column(s) volume_rate_m3_s"),
     ("json", "not valid JSON"),
     ("norate", "no abrasion_rate_g_s.total"),
+    ("unstable", "the run did not finish (status unstable: blew up)"),
 ])
 def test_bad_dem_folders(tmp_path, breakage, message):
     d = tmp_path / "run"
@@ -44,6 +45,8 @@ def test_bad_dem_folders(tmp_path, breakage, message):
             del s["format_version"]
         elif breakage == "norate":
             del s["abrasion_rate_g_s"]
+        elif breakage == "unstable":
+            s.update(status="unstable", error="blew up\nat step 7")
         (d / "summary.json").write_text(json.dumps(s))
         if breakage == "missing":
             (d / "grain_wear.csv").unlink()
@@ -67,4 +70,5 @@ def test_sweep_with_missing_run(tmp_path):
 def test_cache_key_has_version_and_scene(tmp_path):
     p = dem.cache_dir_for(tmp_path)
     assert p.parent == tmp_path / "dem"
-    assert p.name.startswith(f"vertical-mill-v{dem.ricemill_version()}-")
+    assert p.name.startswith(f"vertical-mill-quick-v{dem.ricemill_version()}-")
+    assert dem.cache_dir_for(tmp_path, fidelity=None).name.startswith("vertical-mill-v")

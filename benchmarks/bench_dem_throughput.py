@@ -1,0 +1,299 @@
+"""Throughput of the ricedem engine on the LIGGGHTS peer's drum scene (and a clump variant).
+
+Scene (rebuilt from ../shared/peers/liggghts/drum.in): N rice spheres (R = 1.1 mm, rho 1550,
+G = 1 MPa, nu 0.25, e 0.68, mu 0.15 p-p / 0.10 p-w, rolling mu_r 0.01 cdt) around the ribbed STL
+rotor written by the peer's gen_rotor.py (600 rpm) in a 40 mm cylindrical screen with the four
+stationary STL bars, floor and lid, dt = 1.5e-5 s, skin 0.44 mm. Start: fcc lattice (nn 2.35 mm)
+around the rotor, jiggled, settled (fewer steps than the peer's 20000: see --settle), then
+--spinup untimed and --steps timed steps with the rotor turning. particle-steps/s = N x steps /
+wall time of the timed steps (the peer's definition).
+
+    python benchmarks/bench_dem_throughput.py --n 10000 --threads 1 2 [--clumps] [--json out.json]
+    python benchmarks/bench_dem_throughput.py --liggghts     # also run the peer (if installed)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+PEER = Path(__file__).resolve().parents[1].parent / "shared" / "peers" / "liggghts"
+if not PEER.exists():
+    PEER = Path("/work/shared/peers/liggghts")
+
+RP, RHO, DT = 0.0011, 1550.0, 1.5e-5
+R_SCREEN = 0.020
+LIGGGHTS_REF = {(10000, 1): 2.03e6, (10000, 2): 2.99e6, (30000, 1): 1.74e6, (30000, 2): 2.57e6}
+
+
+def fcc_sites(n):
+    """fcc lattice sites (nn distance 2.35 mm) in the annulus around the rotor, as drum.in."""
+    s = 0.00235
+    a = s * math.sqrt(2)
+    gap = 0.0001
+    rin = R_SCREEN - RP - gap
+    rhub, rib1, wx = 0.008 + RP + gap, 0.013 + RP + gap, 0.002 + RP + gap
+    bar0, wb = 0.017 - RP - gap, 0.0015 + RP + gap
+    basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]]) * a
+    pts = []
+    k = 0
+    while len(pts) < n:
+        z0 = RP + k * a
+        for i in range(-12, 13):
+            for j in range(-12, 13):
+                for b in basis:
+                    p = np.array([i * a + 0.25 * a, j * a + 0.25 * a, z0]) + b
+                    x, y, z = p
+                    r = math.hypot(x, y)
+                    if r > rin or r < rhub:
+                        continue
+                    if (abs(y) < wx and abs(x) < rib1) or (abs(x) < wx and abs(y) < rib1):
+                        continue
+                    if (abs(y) < wb and abs(x) > bar0) or (abs(x) < wb and abs(y) > bar0):
+                        continue
+                    pts.append(p)
+        k += 1
+    pts = np.array(pts)
+    pts = pts[np.lexsort((pts[:, 1], pts[:, 0], pts[:, 2]))][:n]
+    return pts
+
+
+def build_scene(n, workdir: Path, rolling="rolling_friction_cdt", effects=None, wear=False):
+    from ricedem.scene import scene_from_dict
+    pts = fcc_sites(n)
+    H = float(pts[:, 2].max() + RP + 0.002)
+    rotor, bars = workdir / "rotor.stl", workdir / "bars.stl"
+    subprocess.run([sys.executable, str(PEER / "gen_rotor.py"), repr(H), str(rotor), str(bars)],
+                   check=True, stdout=subprocess.DEVNULL)
+    rng = np.random.default_rng(15485863)
+    pts = pts + rng.uniform(-4e-5, 4e-5, pts.shape)
+    vel = rng.normal(0.0, 0.04, pts.shape)
+    eff = effects or ["hertz_mindlin", "coulomb_friction", rolling, "gravity"] + (["wear"] if wear else [])
+    mats = [{"name": "rice", "density": RHO, "shear_modulus": 1.0e6, "poisson": 0.25},
+            {"name": "wall", "density": 7800.0, "youngs_modulus": 1.82e9, "poisson": 0.30}]
+    inter = [{"pair": ["rice", "rice"], "restitution": 0.68, "static_friction": 0.15, "rolling_friction": 0.01},
+             {"pair": ["rice", "wall"], "restitution": 0.68, "static_friction": 0.10, "rolling_friction": 0.01}]
+    parts = [{"material": "rice", "radius": RP, "position": p.tolist(), "velocity": v.tolist()}
+             for p, v in zip(pts, vel)]
+    period = 60.0 / 600.0
+    walls = [{"type": "cylinder", "name": "screen", "part": "screen", "material": "wall", "radius": R_SCREEN,
+              "point": [0, 0, 0], "axis": [0, 0, 1], "side": "inside"},
+             {"type": "plane", "name": "floor", "material": "wall", "point": [0, 0, 0], "normal": [0, 0, 1]},
+             {"type": "plane", "name": "lid", "material": "wall", "point": [0, 0, H], "normal": [0, 0, -1]},
+             {"type": "mesh", "name": "rotor", "part": "rotor", "material": "wall", "file": str(rotor),
+              "motion": {"type": "rotate", "axis": [0, 0, 1], "point": [0, 0, 0], "rpm": 60.0 / period,
+                         "start": 1e9, "driven": True}},
+             {"type": "mesh", "name": "bars", "part": "bars", "material": "wall", "file": str(bars)}]
+    raw = {"simulation": {"dt": DT, "effects": eff, "gravity": [0, 0, -9.81], "skin": 0.00044,
+                          "domain": {"min": [-0.0205, -0.0205, -0.0005], "max": [0.0205, 0.0205, H + 0.0005]}},
+           "materials": mats, "interactions": inter, "particles": parts, "walls": walls}
+    return scene_from_dict(raw, name=f"drum-N{n}")
+
+
+def build_clump_scene(n_grains, workdir: Path):
+    """The same drum filled with n_grains 6.6 x 2.2 mm 5-sphere grains (random insertion)."""
+    from ricedem.scene import scene_from_dict
+    H = 0.06
+    rotor, bars = workdir / "rotor.stl", workdir / "bars.stl"
+    subprocess.run([sys.executable, str(PEER / "gen_rotor.py"), repr(H), str(rotor), str(bars)],
+                   check=True, stdout=subprocess.DEVNULL)
+    mats = [{"name": "rice", "density": RHO, "shear_modulus": 1.0e6, "poisson": 0.25},
+            {"name": "wall", "density": 7800.0, "youngs_modulus": 1.82e9, "poisson": 0.30}]
+    inter = [{"pair": ["rice", "rice"], "restitution": 0.68, "static_friction": 0.15, "rolling_friction": 0.01},
+             {"pair": ["rice", "wall"], "restitution": 0.68, "static_friction": 0.10, "rolling_friction": 0.01}]
+    tm = [{"name": "rice", "type": "ellipsoid", "long": 6.6e-3, "short": 2.2e-3, "n_spheres": 5}]
+    fac = [{"template": "rice", "material": "rice", "count": n_grains, "max_tries": 400,
+            "region": {"type": "cylinder", "center": [0, 0], "radius": 0.0195, "z": [0.001, H - 0.001]}}]
+    walls = [{"type": "cylinder", "name": "screen", "material": "wall", "radius": R_SCREEN, "side": "inside"},
+             {"type": "plane", "name": "floor", "material": "wall", "point": [0, 0, 0], "normal": [0, 0, 1]},
+             {"type": "plane", "name": "lid", "material": "wall", "point": [0, 0, H], "normal": [0, 0, -1]},
+             {"type": "mesh", "name": "rotor", "material": "wall", "file": str(rotor),
+              "motion": {"type": "rotate", "axis": [0, 0, 1], "point": [0, 0, 0], "rpm": 600.0,
+                         "start": 1e9, "driven": True}},
+             {"type": "mesh", "name": "bars", "material": "wall", "file": str(bars)}]
+    raw = {"simulation": {"dt": DT, "effects": ["hertz_mindlin", "coulomb_friction", "rolling_friction_cdt", "gravity"],
+                          "gravity": [0, 0, -9.81], "skin": 0.00044, "on_leave": "remove",
+                          "domain": {"min": [-0.0205, -0.0205, -0.0005], "max": [0.0205, 0.0205, H + 0.0005]}},
+           "materials": mats, "interactions": inter, "templates": tm, "factories": fac, "walls": walls}
+    return scene_from_dict(raw, name=f"drum-clumps-{n_grains}")
+
+
+def _insert_rotor_exclusion(sim):
+    """Grains the random factory put inside the rotor/bars are removed before settling."""
+    x, y = sim.spos[:, 0], sim.spos[:, 1]
+    r = np.hypot(x, y)
+    bad_s = (r < 0.008 + sim.srad) | ((np.abs(y) < 0.002 + sim.srad) & (np.abs(x) < 0.013 + sim.srad)) \
+        | ((np.abs(x) < 0.002 + sim.srad) & (np.abs(y) < 0.013 + sim.srad)) \
+        | ((np.abs(y) < 0.0015 + sim.srad) & (np.abs(x) > 0.017 - sim.srad)) \
+        | ((np.abs(x) < 0.0015 + sim.srad) & (np.abs(y) > 0.017 - sim.srad))
+    bad_b = np.unique(sim.sbody[bad_s & sim.active[sim.sbody]])
+    sim.remove(bad_b)
+
+
+def time_run(sim, steps, spinup, rpm=600.0):
+    """Start the rotor, spin up, then time `steps` steps; returns (psps, wall, contacts/particle)."""
+    for w in sim.scene.data["walls"]:
+        if w.get("motion"):
+            w["motion"]["start"] = sim.t
+            w["motion"]["rpm"] = rpm
+    sim._update_walls(sim.t)
+    sim.step(spinup)
+    t0 = time.perf_counter()
+    sim.step(steps)
+    wall = time.perf_counter() - t0
+    n = sim.n_active
+    return n * steps / wall, wall, sim.n_contacts() / max(n, 1)
+
+
+def bench_spheres(n, threads, steps, spinup, settle, workdir):
+    from ricedem import Simulation
+    sc = build_scene(n, workdir)
+    out = []
+    sim0 = Simulation(sc, threads=max(threads))
+    t0 = time.perf_counter()
+    sim0.step(settle)                                    # settle once, rotor at rest
+    settle_wall = time.perf_counter() - t0
+    state = sim0.snapshot()
+    for th in threads:
+        sim = Simulation(sc, threads=th)
+        sim.restore(state)
+        psps, wall, z = time_run(sim, steps, spinup)
+        out.append({"scene": "drum spheres", "N": n, "threads": th, "steps": steps, "wall_s": wall,
+                    "particle_steps_per_s": psps, "contacts_per_particle": z,
+                    "liggghts_ref_psps": LIGGGHTS_REF.get((n, th)),
+                    "ratio_vs_liggghts_ref": psps / LIGGGHTS_REF[(n, th)] if (n, th) in LIGGGHTS_REF else None,
+                    "settle_steps": settle, "settle_wall_s": settle_wall,
+                    "rss_MB": _rss_mb()})
+    return out
+
+
+def bench_clumps(n_grains, threads, steps, spinup, settle, workdir):
+    from ricedem import Simulation
+    sc = build_clump_scene(n_grains, workdir)
+    sim0 = Simulation(sc, threads=max(threads))
+    _insert_rotor_exclusion(sim0)
+    sim0.step(settle)
+    state = sim0.snapshot()
+    out = []
+    for th in threads:
+        sim = Simulation(sc, threads=th)
+        sim.restore(state)
+        sim.active[:] = state["active"]
+        psps, wall, z = time_run(sim, steps, spinup)
+        ng = sim.n_active
+        out.append({"scene": "drum clumps (5 spheres)", "N": ng, "threads": th, "steps": steps, "wall_s": wall,
+                    "grain_steps_per_s": psps, "sphere_steps_per_s": psps * 5,
+                    "contacts_per_grain": z, "rss_MB": _rss_mb()})
+    return out
+
+
+def _rss_mb():
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def memory_per_million(n=200000, clumps=False):
+    """Bytes of engine arrays per sphere (and per grain) measured on a loose random set."""
+    from ricedem import Simulation
+    from ricedem.scene import scene_from_dict
+    rng = np.random.default_rng(1)
+    L = (n * (2.4e-3) ** 3) ** (1 / 3)
+    g = int(round(n ** (1 / 3))) + 1
+    xs = (np.arange(g) + 0.5) * 2.4e-3
+    P = np.stack(np.meshgrid(xs, xs, xs, indexing="ij"), -1).reshape(-1, 3)[:n]
+    P = P + rng.uniform(-1e-4, 1e-4, P.shape) - [0, 0, 2.3e-3 * 0.03]
+    mats = [{"name": "rice", "density": RHO, "shear_modulus": 1.0e6, "poisson": 0.25}]
+    inter = [{"pair": ["rice", "rice"], "restitution": 0.68, "static_friction": 0.15, "rolling_friction": 0.01}]
+    parts = [{"material": "rice", "radius": RP, "position": p.tolist()} for p in P]
+    raw = {"simulation": {"dt": DT, "effects": ["hertz_mindlin", "coulomb_friction", "rolling_friction_cdt"],
+                          "gravity": [0, 0, 0]}, "materials": mats, "interactions": inter, "particles": parts}
+    sim = Simulation(scene_from_dict(raw, name="mem"))
+    sim.step(2)
+    total = 0
+    for k, v in vars(sim).items():
+        if isinstance(v, np.ndarray):
+            total += v.nbytes
+    per_sphere = total / n
+    pairs = len(sim.pi) / n
+    return {"N": n, "engine_bytes_per_sphere": per_sphere, "pairs_per_sphere": pairs,
+            "GB_per_million_spheres": per_sphere * 1e6 / 1e9,
+            "note": "engine arrays incl. neighbour lists and contact history (lattice 2.4 mm, skin 0.44 mm)"}
+
+
+def run_liggghts(n, nproc, steps, spinup):
+    if shutil.which("liggghts") is None:
+        return None
+    env = dict(os.environ, QUIET_WAIT="0")
+    r = subprocess.run(["bash", str(PEER / "run.sh"), str(n), str(nproc), str(steps), str(spinup)],
+                       capture_output=True, text=True, env=env, cwd=PEER)
+    m = re.search(r"psps=([0-9.eE+-]+)", r.stdout)
+    return float(m.group(1)) if m else None
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, nargs="+", default=[10000])
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--spinup", type=int, default=1000)
+    ap.add_argument("--settle", type=int, default=4000)
+    ap.add_argument("--clumps", type=int, default=0, help="also run a drum of this many 5-sphere grains")
+    ap.add_argument("--memory", action="store_true", help="measure bytes per sphere (200k spheres)")
+    ap.add_argument("--liggghts", action="store_true", help="run the LIGGGHTS peer too (run.sh)")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory() as td:
+        for n in a.n:
+            rows += bench_spheres(n, a.threads, a.steps, a.spinup, a.settle, Path(td))
+            if a.liggghts:
+                for th in a.threads:
+                    p = run_liggghts(n, th, a.steps, a.spinup)
+                    for r in rows:
+                        if r["N"] == n and r["threads"] == th and r["scene"] == "drum spheres":
+                            r["liggghts_measured_psps"] = p
+                            r["ratio_vs_liggghts_measured"] = (r["particle_steps_per_s"] / p) if p else None
+        if a.clumps:
+            rows += bench_clumps(a.clumps, a.threads, a.steps, a.spinup, a.settle, Path(td))
+    mem = memory_per_million() if a.memory else None
+    print(f"{'scene':26s} {'N':>7s} {'thr':>3s} {'psps':>10s} {'vs LIGGGHTS ref':>15s} {'Z/2':>5s} {'wall s':>7s}")
+    for r in rows:
+        ps = r.get("particle_steps_per_s") or r.get("grain_steps_per_s")
+        ratio = r.get("ratio_vs_liggghts_ref")
+        z = r.get("contacts_per_particle") or r.get("contacts_per_grain")
+        print(f"{r['scene']:26s} {r['N']:7d} {r['threads']:3d} {ps:10.3g} "
+              f"{(f'{ratio:.2f}x' if ratio else '-'):>15s} {z:5.2f} {r['wall_s']:7.2f}")
+        if "sphere_steps_per_s" in r:
+            print(f"{'':26s} {'':7s} {'':3s} {r['sphere_steps_per_s']:10.3g} sphere-steps/s")
+        if r.get("liggghts_measured_psps"):
+            print(f"{'  LIGGGHTS measured here':26s} {r['N']:7d} {r['threads']:3d} {r['liggghts_measured_psps']:10.3g} "
+                  f"{r['ratio_vs_liggghts_measured']:.2f}x")
+    by = {(r["N"], r["threads"]): r["particle_steps_per_s"] for r in rows if r["scene"] == "drum spheres"}
+    for n in a.n:
+        if (n, 1) in by and (n, 2) in by:
+            print(f"N={n}: 2 threads / 1 thread = {by[(n, 2)] / by[(n, 1)]:.2f}")
+    if mem:
+        print(f"memory: {mem['engine_bytes_per_sphere']:.0f} B/sphere -> {mem['GB_per_million_spheres']:.2f} GB "
+              f"per million spheres ({mem['pairs_per_sphere']:.1f} listed pairs/sphere)")
+    if a.json:
+        Path(a.json).write_text(json.dumps({"rows": rows, "memory": mem}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

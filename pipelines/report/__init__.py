@@ -1,0 +1,1 @@
+"""Report: figures (``figures``) and the self-contained HTML page (``html``)."""

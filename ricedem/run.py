@@ -1,0 +1,89 @@
+"""`simulate_scene`: the plain function behind `ricedem simulate` (scene -> run folder)."""
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .engine import InstabilityError, Simulation
+from .engine.simulation import _load_callable
+from .output import VtkWriter, write_particles_csv, write_state_csv, write_summary
+from .scene import Scene, SceneError
+
+CHECKPOINT = "checkpoint.npz"
+
+
+def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False, vtk_every=None,
+                   progress=True, threads=None, checkpoint_every=None) -> dict:
+    """Run a scene into `out_dir`; returns the summary dict. Raises SceneError,
+    TimeStepError (bad input) or InstabilityError (after writing the last good state)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    d = scene.data
+    if rpm is not None:
+        if scene.set_rpm(rpm) == 0:
+            raise SceneError(f"{scene.fname}: --rpm {rpm:g}: the scene has no rotating wall")
+    sim_cfg = d["simulation"]
+    total = float(sim_cfg["duration"] if duration is None else duration)
+    if total <= 0:
+        raise SceneError(f"{scene.fname}: simulation.duration: must be > 0 (or give --duration)")
+    ck_every = float(sim_cfg["checkpoint_every"] if checkpoint_every is None else checkpoint_every)
+    vtk = float(d["output"]["vtk_every"] if vtk_every is None else vtk_every)
+    (out / "scene_resolved.json").write_text(scene.to_json())
+    sim = Simulation(scene, threads=threads)
+    ck = out / CHECKPOINT
+    if resume:
+        if not ck.exists():
+            raise SceneError(f"--resume: no {CHECKPOINT} in {out}")
+        try:
+            sim.load_checkpoint(ck)
+        except (KeyError, ValueError) as exc:
+            raise SceneError(f"--resume: {ck} does not match this scene ({exc})") from None
+        if len(sim.bpos) != sim.B:
+            raise SceneError(f"--resume: {ck} holds a different number of bodies")
+        print(f"resumed from {ck} at t = {sim.t:.6g} s (step {sim.step_count})", file=sys.stderr)
+    observers = []
+    sample_every = 10
+    for o in d["observers"]:
+        fac = _load_callable(o["factory"], f"{scene.fname}: observers")
+        observers.append(fac(sim, scene, o["params"], out))
+        sample_every = o["sample_every"]
+    writer = VtkWriter(out) if vtk > 0 else None
+    if writer is not None:
+        writer.meshes(sim)
+        if sim.step_count == 0:
+            writer.frame(sim)
+    remaining = total - sim.t
+    try:
+        if remaining > 0.5 * sim.dt:
+            sim.run(remaining, observers=observers, sample_every=sample_every, progress=progress,
+                    checkpoint=ck if ck_every > 0 else None, checkpoint_every=ck_every,
+                    on_frame=writer.frame if writer else None, frame_every=vtk)
+    except InstabilityError as exc:
+        lg = exc.last_good
+        if lg is not None:
+            write_state_csv(out / "last_good_particles.csv", lg["bpos"], lg["bvel"], lg["bomega"], lg["active"])
+            np.savez(out / "last_good_state.npz", **lg)
+        write_summary(sim, out / "summary.json", {"status": "unstable", "error": str(exc),
+                                                  "last_good_t": None if lg is None else float(lg["t"])})
+        raise
+    if writer is not None:
+        writer.close()
+    extra = {"status": "ok", "rpm": _rpm(d), "fidelity": d.get("fidelity")}
+    for ob in observers:
+        extra.update(getattr(ob, "summary_extra", {}) or {})
+    write_particles_csv(sim, out / "particles_final.csv")
+    if ck_every > 0:
+        sim.save_checkpoint(ck)
+    return write_summary(sim, out / "summary.json", extra)
+
+
+def _rpm(d):
+    rot = [w["motion"]["rpm"] for w in d["walls"] if w.get("motion") and w["motion"]["type"] == "rotate"]
+    driven = [w["motion"]["rpm"] for w in d["walls"]
+              if w.get("motion") and w["motion"]["type"] == "rotate" and w["motion"].get("driven")]
+    v = driven or rot
+    return v[0] if v else None

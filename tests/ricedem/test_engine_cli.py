@@ -1,0 +1,66 @@
+"""`ricedem simulate`: outputs per CONTRACTS.md, exit codes, checkpoints and --resume."""
+import csv
+import json
+
+from click.testing import CliRunner
+
+from ricedem.cli import main
+from tests.ricedem.test_scene_load import MIN
+
+
+def _scene(tmp_path, text=MIN):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return str(p)
+
+
+def test_simulate_writes_contract_outputs(tmp_path):
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["simulate", _scene(tmp_path), "--out", str(out), "--duration", "0.01",
+                                    "--vtk-every", "0.005", "--no-progress", "--set", "simulation.dt=2e-6"])
+    assert res.exit_code == 0, res.output
+    s = json.loads((out / "summary.json").read_text())
+    for k in ("scene", "rpm", "dt", "steps", "simulated_s", "wall_s", "particle_steps_per_s",
+              "n_particles", "n_spheres", "format_version", "ricemill_version"):
+        assert k in s
+    assert s["steps"] == 5000 and s["dt"] == 2e-6 and s["n_particles"] == 1
+    rows = list(csv.DictReader(open(out / "particles_final.csv")))
+    assert list(rows[0]) == ["id", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz"]
+    assert (out / "vtk" / "particles.pvd").exists() and (out / "vtk" / "particles_00002.vtu").exists()
+    assert json.loads((out / "scene_resolved.json").read_text())["simulation"]["dt"] == 2e-6
+
+
+def test_bad_scene_is_one_line_exit_2(tmp_path):
+    res = CliRunner().invoke(main, ["simulate", _scene(tmp_path, MIN.replace("radius = 1.1e-3", "radius = -1")),
+                                    "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "particles[0].radius" in res.output and "Traceback" not in res.output
+    res = CliRunner().invoke(main, ["simulate", _scene(tmp_path), "--out", str(tmp_path / "o"),
+                                    "--set", "simulation.dt=1e-3"])
+    assert res.exit_code == 2 and "Rayleigh" in res.output
+    res = CliRunner().invoke(main, ["simulate", _scene(tmp_path), "--rpm", "100", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "no rotating wall" in res.output
+
+
+def test_resume_continues_from_checkpoint(tmp_path):
+    sc = _scene(tmp_path)
+    a, b = tmp_path / "a", tmp_path / "b"
+    args = ["--no-progress", "--set", "simulation.dt=2e-6", "--checkpoint-every", "0.002"]
+    r = CliRunner().invoke(main, ["simulate", sc, "--out", str(a), "--duration", "0.008"] + args)
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, ["simulate", sc, "--out", str(b), "--duration", "0.004"] + args)
+    assert r.exit_code == 0
+    r = CliRunner().invoke(main, ["simulate", sc, "--out", str(b), "--duration", "0.008", "--resume"] + args)
+    assert r.exit_code == 0, r.output
+    assert (a / "particles_final.csv").read_text() == (b / "particles_final.csv").read_text()
+
+
+def test_instability_exit_4_writes_last_good_state(tmp_path):
+    text = MIN.replace("velocity = [0.0, 0.0, -0.2]", "velocity = [0.0, 0.0, -2.0]")
+    res = CliRunner().invoke(main, ["simulate", _scene(tmp_path, text), "--out", str(tmp_path / "o"),
+                                    "--duration", "0.02", "--no-progress", "--force-dt",
+                                    "--set", "simulation.dt=4e-4"])
+    assert res.exit_code == 4, res.output
+    assert "unstable at step" in res.output
+    assert (tmp_path / "o" / "last_good_particles.csv").exists()
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["status"] == "unstable"

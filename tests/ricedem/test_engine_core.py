@@ -1,0 +1,171 @@
+"""Engine core: templates, neighbour lists, determinism, checkpoints, guards, specialisation."""
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from ricedem import InstabilityError, Simulation, TimeStepError, TriMesh
+from ricedem.particles import ellipsoid_template, spheres_template, union_mass_properties
+from ricedem.testing import EFF, floor, lattice_bed, make_scene, sphere
+
+
+# ------------------------------------------------------------------ templates
+def test_ellipsoid_clump_dimensions_and_union_mass():
+    t = ellipsoid_template("rice", 6.6e-3, 2.2e-3, 5)
+    ext = t.offsets[:, 0] + t.radii
+    assert ext.max() == pytest.approx(3.3e-3, rel=1e-12)            # tips at +-long/2
+    assert (t.offsets[:, 0] - t.radii).min() == pytest.approx(-3.3e-3, rel=1e-12)
+    assert t.radii.max() == pytest.approx(1.1e-3, rel=1e-12)          # width = short
+    vsum = sum(4 / 3 * math.pi * r ** 3 for r in t.radii)
+    assert t.volume < 0.9 * vsum                                       # overlaps counted once
+    ell = 4 / 3 * math.pi * 3.3e-3 * 1.1e-3 ** 2
+    assert 0.85 * ell < t.volume < 1.05 * ell
+    # exact axis integration agrees with the general voxel integration
+    c = np.column_stack([t.offsets[:, 0], np.zeros(5), np.zeros(5)])
+    V1, com1, I1 = union_mass_properties(c, t.radii, "axis")
+    V2, com2, I2 = union_mass_properties(c, t.radii, "voxel", n=200)
+    assert V2 == pytest.approx(V1, rel=2e-3)
+    assert np.allclose(np.diag(I2), np.diag(I1), rtol=5e-3)
+    assert t.inertia_unit[0] < t.inertia_unit[1] == pytest.approx(t.inertia_unit[2])
+
+
+def test_two_disjoint_spheres_union_is_sum():
+    c = np.array([[0, 0, 0], [0.01, 0, 0]])
+    r = np.array([0.002, 0.002])
+    V, com, I = union_mass_properties(c, r, "axis")
+    v1 = 4 / 3 * math.pi * 0.002 ** 3
+    assert V == pytest.approx(2 * v1, rel=1e-9)
+    assert com[0] == pytest.approx(0.005, rel=1e-9)
+    assert I[1, 1] == pytest.approx(2 * (0.4 * v1 * 0.002 ** 2 + v1 * 0.005 ** 2), rel=1e-9)
+
+
+# ------------------------------------------------------------------ neighbour list
+def test_neighbour_list_finds_every_touching_pair():
+    rng = np.random.default_rng(0)
+    n = 300
+    pos = rng.uniform(0, 0.02, (n, 3))
+    parts = [sphere(p, r=rng.uniform(0.6e-3, 1.1e-3)) for p in pos]
+    sim = Simulation(make_scene(parts, effects=["hertz"], gravity=(0, 0, 0),
+                                extra_sim={"max_overlap_fraction": 1.9}))
+    sim._rebuild()
+    got = set(zip(sim.pi.tolist(), sim.pj.tolist()))
+    d = np.linalg.norm(sim.spos[:, None] - sim.spos[None], axis=2)
+    cut = sim.srad[:, None] + sim.srad[None] + sim.skin
+    want = {(i, j) for i in range(n) for j in range(i + 1, n) if d[i, j] < cut[i, j]}
+    assert got == want
+    # the transposed index lists every pair once under its j
+    for s in range(0, n, 37):
+        ks = sim.tlist[sim.tstart[s]:sim.tstart[s + 1]]
+        assert set(sim.pj[ks].tolist()) == {s} or len(ks) == 0
+
+
+# ------------------------------------------------------------------ determinism / resume
+def _bed(effects=EFF):
+    parts, walls = lattice_bed()
+    return make_scene(parts, walls, effects=effects, dt=1e-5, mur=0.01)
+
+
+def test_same_result_for_1_and_2_threads():
+    res = []
+    for th in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+        sim = Simulation(_bed(EFF + ["rolling_friction"]), threads=th)
+        sim.step(400)
+        assert numba.get_num_threads() == th
+        res.append((sim.bpos.copy(), sim.bomega.copy()))
+    assert np.array_equal(res[0][0], res[1][0]) and np.array_equal(res[0][1], res[1][1])
+
+
+def test_checkpoint_resume_is_exact(tmp_path):
+    a = Simulation(_bed())
+    a.step(300)
+    b = Simulation(_bed())
+    b.step(150)
+    b.save_checkpoint(tmp_path / "ck.npz")
+    c = Simulation(_bed())
+    c.load_checkpoint(tmp_path / "ck.npz")
+    c.step(150)
+    assert c.step_count == 300
+    assert np.array_equal(a.bpos, c.bpos) and np.array_equal(a.bvel, c.bvel)
+
+
+def test_specialised_kernel_agrees_with_general():
+    """A kernel with extra terms that contribute nothing (mu_r = 0, wear bookkeeping) must give
+    the same trajectory as the specialised one without them."""
+    parts, walls = lattice_bed()
+    s1 = Simulation(make_scene(parts, walls, effects=EFF, mur=0.0))
+    s2 = Simulation(make_scene(parts, walls, effects=EFF + ["rolling_friction", "wear"], mur=0.0))
+    s1.step(300)
+    s2.step(300)
+    assert np.allclose(s1.bpos, s2.bpos, rtol=0, atol=1e-15)
+    assert np.allclose(s1.bvel, s2.bvel, rtol=0, atol=1e-13)
+    c = s2.contacts()
+    assert c is not None and len(c) == s2.n_contacts() > 0
+    assert s1.contacts() is None                      # no wear: no bookkeeping at all
+    assert len(s1.pfn) == 0
+
+
+# ------------------------------------------------------------------ guards
+def test_dt_above_rayleigh_is_refused_unless_forced():
+    sc = make_scene([sphere([0, 0, 0.01])], [floor()], dt=1e-4)
+    with pytest.raises(TimeStepError, match="Rayleigh"):
+        Simulation(sc)
+    Simulation(make_scene([sphere([0, 0, 0.01])], [floor()], dt=1e-4, extra_sim={"force_dt": True}))
+
+
+def test_instability_names_step_body_and_cause():
+    # a far too large (forced) time step: the sphere sinks deep into the floor
+    sc = make_scene([sphere([0, 0, 0.05], vel=(0, 0, -3.0))], [floor()], dt=4e-4,
+                    extra_sim={"force_dt": True})
+    sim = Simulation(sc)
+    with pytest.raises(InstabilityError) as ei:
+        sim.step(100)
+    msg = str(ei.value)
+    assert "step" in msg and "body 0" in msg and "dt too large" in msg
+    assert ei.value.last_good is not None and ei.value.last_good["step_count"] < ei.value.step
+
+
+def test_leaving_domain_stops_or_removes():
+    base = dict(extra_sim={"domain": {"min": [-0.01, -0.01, -0.01], "max": [0.01, 0.01, 0.01]}})
+    sim = Simulation(make_scene([sphere([0, 0, 0], vel=(5, 0, 0))], **base, gravity=(0, 0, 0)))
+    with pytest.raises(InstabilityError, match="left the domain"):
+        sim.step(2000)
+    base["extra_sim"]["on_leave"] = "remove"
+    sim = Simulation(make_scene([sphere([0, 0, 0], vel=(5, 0, 0)), sphere([0, 0.005, 0])], **base,
+                                gravity=(0, 0, 0)))
+    sim.step(2000)
+    assert sim.n_active == 1
+
+
+# ------------------------------------------------------------------ API pieces
+def test_relocate_resets_history_and_rebuilds():
+    sim = Simulation(make_scene([sphere([0, 0, 1.1e-3 - 8e-7], vel=(0.1, 0, 0))], [floor()]))
+    sim.step(20)
+    assert np.abs(sim.whist).sum() > 0
+    sim.relocate([0], [[0, 0, 0.004]], [[0, 0, 0]])
+    assert sim._force_rebuild
+    sim.step(1)
+    assert np.abs(sim.whist).sum() == 0 and sim.bpos[0, 2] < 0.004
+
+
+def test_stl_roundtrip_welds_vertices(tmp_path):
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    m = TriMesh(v, [[0, 1, 2], [0, 2, 3]], "sq")
+    for binary in (False, True):
+        m.to_stl(tmp_path / "a.stl", binary=binary)
+        m2 = TriMesh.from_stl(tmp_path / "a.stl")
+        assert len(m2.vertices) == 4 and m2.n_faces == 2
+        assert np.allclose(m2.normals, [[0, 0, 1], [0, 0, 1]])
+
+
+def test_factory_inserts_without_overlap():
+    fac = [{"template": "rice", "material": "rice", "count": 60,
+            "region": {"type": "cylinder", "center": [0, 0], "radius": 0.012, "z": [0.002, 0.03]}}]
+    tm = [{"name": "rice", "type": "ellipsoid", "long": 6.6e-3, "short": 2.2e-3, "n_spheres": 5}]
+    sim = Simulation(make_scene(walls=[floor()], templates=tm, factories=fac))
+    assert sim.n_active == 60 and sim.S == 300
+    d = np.linalg.norm(sim.spos[:, None] - sim.spos[None], axis=2)
+    cut = sim.srad[:, None] + sim.srad[None]
+    other = sim.sbody[:, None] != sim.sbody[None]
+    assert not np.any((d < cut) & other)
+    sim.step(200)                                         # and it runs

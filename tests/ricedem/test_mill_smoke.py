@@ -1,0 +1,92 @@
+"""A short real run of the mill scene through `simulate_scene` (the function
+behind `ricedem simulate`): files, keys, grains kept inside, and
+checkpoint/resume giving the same statistics as an uninterrupted run."""
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from ricedem.run import simulate_scene
+from ricedem.scene import load_scene
+
+# ~100 grains dropped from just above the shaft top into the turning rotor
+SMOKE = {
+    "factories.0.count": "100",
+    "factories.0.rate": "1e6",
+    "factories.0.region": '{ type = "cylinder", center = [0.0, 0.0], radius = 0.017, z = [0.142, 0.175] }',
+    "factories.0.velocity": "[0.0, 0.0, -1.0]",
+    "simulation.dt": "3e-5",
+    "walls.shaft.motion.start": "0.0",
+    "walls.screw.motion.start": "0.0",
+    "walls.ribs.motion.start": "0.0",
+    "observers.0.sample_every": "5",
+    "observers.0.params.steady_window": "0.01",
+    "observers.0.params.timeseries_every": "0.0015",
+    "observers.0.params.n_blocks": "4",
+}
+
+
+def _scene(**extra):
+    return load_scene("vertical-mill", overrides={**SMOKE, **extra})
+
+
+def _run(out, duration, resume=False, ck=0.0):
+    return simulate_scene(_scene(), out, duration=duration, progress=False, threads=1,
+                          resume=resume, checkpoint_every=ck)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    summ = _run(out, 0.09)
+    return out, summ
+
+
+def test_smoke_run_writes_contract_files(smoke):
+    out, summ = smoke
+    for key in ("scene", "rpm", "dt", "steps", "simulated_s", "wall_s", "particle_steps_per_s",
+                "n_particles", "n_spheres", "abrasion_rate_g_s", "steady_state_s",
+                "format_version", "ricemill_version"):
+        assert key in summ, key
+    assert summ["format_version"] == 1
+    assert set(summ["abrasion_rate_g_s"]) == {"total", "pp", "pr", "ps"}
+    a = summ["abrasion_rate_g_s"]
+    assert a["total"] == pytest.approx(a["pp"] + a["pr"] + a["ps"], rel=1e-9)
+    assert a["total"] > 0            # grains reached the turning rotor
+    assert a["pr"] > 0 and a["ps"] > 0
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["abrasion_rate_g_s"] == a
+    for name, cols in (("regions.csv", "region,contact_type,contact_number,mean_normal_force_N,"
+                                       "mean_sliding_distance_m,abrasion_rate_g_s"),
+                       ("porosity.csv", "region,porosity"), ("velocity_pdf.csv", "v_m_s,density"),
+                       ("grain_wear.csv", "grain,volume_rate_m3_s")):
+        with open(out / name) as fh:
+            assert fh.readline().strip() == cols, name
+    with open(out / "timeseries.csv") as fh:
+        assert fh.readline().startswith("t,mean_speed_m_s,n_contacts")
+    with open(out / "grain_wear.csv") as fh:
+        gw = np.array([float(r["volume_rate_m3_s"]) for r in csv.DictReader(fh)])
+    assert len(gw) == 100
+    assert gw.sum() * 1550e3 == pytest.approx(a["total"], rel=1e-9)
+
+
+def test_smoke_grains_stay_in_the_mill(smoke):
+    out, summ = smoke
+    assert summ["n_particles"] == 100
+    with open(out / "particles_final.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    p = np.array([[float(r["x"]), float(r["y"]), float(r["z"])] for r in rows])
+    assert len(p) == 100
+    assert np.all(np.hypot(p[:, 0], p[:, 1]) < 0.041) and np.all((p[:, 2] > 0) & (p[:, 2] < 0.19))
+
+
+def test_smoke_resume_matches_uninterrupted(smoke, tmp_path):
+    _, full = smoke
+    out = tmp_path / "resume"
+    _run(out, 0.045, ck=0.015)
+    res = _run(out, 0.09, resume=True, ck=0.015)
+    assert res["resumed_from_s"] == pytest.approx(0.045)
+    assert res["steps"] == full["steps"]
+    assert res["abrasion_rate_g_s"]["total"] == pytest.approx(full["abrasion_rate_g_s"]["total"], rel=1e-6)
+    assert res["steady_state_s"] == pytest.approx(full["steady_state_s"])
