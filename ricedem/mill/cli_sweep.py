@@ -17,8 +17,6 @@ def _split_args(args, rpms):
             if scene is not None:
                 raise click.UsageError(f"two scenes given: {scene!r} and {a!r}")
             scene = a
-    if not speeds:
-        raise click.UsageError("give at least one speed: --rpm 700 1050 1400")
     return scene, speeds
 
 
@@ -31,25 +29,56 @@ def _split_args(args, rpms):
 @click.option("--set", "sets", multiple=True, help="Scene override key.path=value (repeatable).")
 @click.option("--duration", type=float, default=None, help="Simulated time per run, s.")
 @click.option("--jobs", type=int, default=None, help="Runs at once (default: as many as cores and speeds).")
+@click.option("--grid", "grids", multiple=True, metavar="KEY=V1,V2,...",
+              help="Sweep any scene value (repeatable; the runs are the Cartesian product), "
+                   "e.g. --grid rpm=700,1050,1400 --grid walls.ribs.params.angle_deg=45,60,75.")
+@click.option("--backend", type=click.Choice(["auto", "serial", "process", "dask"]), default="auto",
+              show_default=True, help="How runs are spread (dask: pip install 'ricemill[dask]').")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="An existing Dask cluster, e.g. tcp://host:8786.")
 @click.option("--refit", is_flag=True, help="Do not simulate: refit the runs already in OUT.")
-def sweep(args, rpms, out, fidelity, sets, duration, jobs, refit):
-    """One simulation per speed and the seed's Eq. (7) fit: OUT/sweep.json.
+def sweep(args, rpms, out, fidelity, sets, duration, jobs, grids, backend, scheduler, refit):
+    """One simulation per speed (or grid point) and the seed's Eq. (7) fit: OUT/sweep.json.
 
     ARGS: an optional scene (file or built-in name; default vertical-mill).
+    Every run lands in its own folder when it finishes; running the same
+    sweep again reuses finished runs and simulates only the missing ones.
     """
     from pathlib import Path
 
     scene, rpms = _split_args(args, rpms)
-    from .sweep import fit_sweep, read_summary, run_sweep
+    from .sweep import fit_sweep, parse_grid, read_summary, run_grid, run_sweep
 
     try:
+        grid = parse_grid(grids)
+    except ValueError as e:
+        raise click.UsageError(str(e))
+    if rpms and "rpm" in grid:
+        raise click.UsageError("give the speeds either with --rpm or with --grid rpm=..., not both")
+    if rpms:
+        grid = {"rpm": [float(r) for r in rpms], **grid}
+    if not grid:
+        raise click.UsageError("give at least one speed: --rpm 700 1050 1400 (or --grid KEY=V1,V2)")
+    try:
+        if list(grid) != ["rpm"] and not refit:
+            res = run_grid(grid, Path(out), scene=scene, fidelity=fidelity, sets=sets, jobs=jobs,
+                           duration=duration, backend=backend, scheduler=scheduler,
+                           log=lambda m: click.echo(m, err=True))
+            for r in res["runs"]:
+                click.echo(f"{r['settings']}: {'ok' if r['ok'] else 'FAILED'} -> {r['dir']}")
+            for f in res.get("fits", []):
+                click.echo(f"{f['settings']}: Ar = p1 n + p2, p1 = {f.get('p1', float('nan')):.4g}, "
+                           f"p2 = {f.get('p2', float('nan')):.4g}, R^2 = {f.get('r2', float('nan')):.4f}")
+            click.echo(f"-> {Path(out) / 'sweep.json'}")
+            sys.exit(3 if res["errors"] else 0)
+        rpms = grid["rpm"]
         if refit:
             summaries = [read_summary(Path(out) / f"rpm{r:g}") for r in rpms]
             res = fit_sweep(list(rpms), summaries)
             (Path(out) / "sweep.json").write_text(__import__("json").dumps(res, indent=2))
         else:
             res = run_sweep(list(rpms), Path(out), scene=scene, fidelity=fidelity, sets=sets,
-                            jobs=jobs, duration=duration, log=lambda m: click.echo(m, err=True))
+                            jobs=jobs, duration=duration, backend=backend, scheduler=scheduler,
+                            log=lambda m: click.echo(m, err=True))
     except (RuntimeError, ValueError, FileNotFoundError) as e:
         click.echo(f"ricedem sweep: {e}", err=True)
         sys.exit(2)

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -24,41 +25,66 @@ SEED_P1, SEED_P2, SEED_R2 = 2.147e-4, -0.1077, 0.973
 SEED_EXPERIMENT_1400_G_S = 0.08 * 120.0 / 60.0
 
 
-def run_one(rpm: float, out_dir: Path, scene: str | None, fidelity: str | None, sets: list[str],
+def run_one(rpm: float | None, out_dir: Path, scene: str | None, fidelity: str | None, sets: list[str],
             threads: int, duration: float | None = None, log=None) -> dict:
-    """Run ``ricedem simulate`` for one speed in a child process; returns
-    its summary.json (raises with the tail of its log on failure)."""
+    """Run ``ricedem simulate`` for one setting in a child process; returns its summary.json.
+
+    The run writes into a fresh ``<out_dir>.partial-*`` folder and is renamed
+    to ``out_dir`` only when it has finished, so a folder named like a run is
+    always a complete run: a job killed half-way leaves only its partial
+    folder behind, and a folder that already holds a summary.json is reused
+    without simulating again.
+    """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if (out_dir / "summary.json").exists():
+        if log:
+            log(f"{out_dir}: finished earlier, reused")
+        return read_summary(out_dir, require_mill=False)
+    # a fresh folder per attempt: a retried job never shares it with a lost one still running
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    part = Path(tempfile.mkdtemp(prefix=out_dir.name + ".partial-", dir=out_dir.parent))
     cmd = [sys.executable, "-c", "from ricedem.cli import main; main()", "simulate"]
     if scene:
         cmd.append(scene)
-    cmd += ["--rpm", repr(float(rpm)), "--out", str(out_dir)]
+    if rpm is not None:
+        cmd += ["--rpm", repr(float(rpm))]
+    cmd += ["--out", str(part)]
     if fidelity:
         cmd += ["--fidelity", fidelity]
     if duration is not None:
         cmd += ["--duration", repr(float(duration))]
-    for s in sets:
-        cmd += ["--set", s]
+    for s_ in sets:
+        cmd += ["--set", s_]
     env = dict(os.environ, NUMBA_NUM_THREADS=str(max(1, threads)), OMP_NUM_THREADS="1")
-    logf = out_dir / "simulate.log"
+    logf = part / "simulate.log"
     t0 = time.time()
     with open(logf, "w") as fh:
         rc = subprocess.call(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env)
     if rc != 0:
         tail = "".join(logf.read_text().splitlines(keepends=True)[-15:])
-        raise RuntimeError(f"ricedem simulate at {rpm} rpm failed (exit {rc}); see {logf}:\n{tail}")
+        raise RuntimeError(f"ricedem simulate ({_label(rpm, sets)}) failed (exit {rc}); see {logf}:\n{tail}")
+    if (out_dir / "summary.json").exists():  # another attempt finished first: keep that one
+        shutil.rmtree(part, ignore_errors=True)
+        return read_summary(out_dir, require_mill=False)
+    if out_dir.exists():  # a folder without summary.json is not a finished run
+        shutil.rmtree(out_dir)
+    os.replace(part, out_dir)
     if log:
-        log(f"{rpm:g} rpm done in {time.time() - t0:.0f} s -> {out_dir}")
-    return read_summary(out_dir)
+        log(f"{_label(rpm, sets)} done in {time.time() - t0:.0f} s -> {out_dir}")
+    return read_summary(out_dir, require_mill=False)
 
 
-def read_summary(out_dir: Path) -> dict:
+def _label(rpm, sets) -> str:
+    parts = ([] if rpm is None else [f"rpm={float(rpm):g}"]) + list(sets)
+    return ", ".join(parts) or "base scene"
+
+
+def read_summary(out_dir: Path, require_mill: bool = True) -> dict:
     p = Path(out_dir) / "summary.json"
     if not p.exists():
         raise FileNotFoundError(f"{p}: no summary.json; was this folder written by `ricedem simulate`?")
     d = json.loads(p.read_text())
-    if "abrasion_rate_g_s" not in d:
+    if require_mill and "abrasion_rate_g_s" not in d:
         raise ValueError(f"{p}: no abrasion_rate_g_s; the scene is not a mill scene (no mill observer)")
     return d
 
@@ -95,22 +121,103 @@ def fit_sweep(rpms, summaries: list[dict]) -> dict:
     return out
 
 
-def run_sweep(rpms, out: Path, *, scene=None, fidelity=None, sets=(), jobs=None,
-              duration=None, log=print) -> dict:
-    """One simulation per speed (``jobs`` at once), then the fit; writes
-    ``out/sweep.json`` and returns it."""
+def parse_grid(items) -> dict[str, list]:
+    """``["rpm=700,1050", "walls.ribs.params.angle_deg=45,60"]`` -> ordered dict of value lists."""
+    grid: dict[str, list] = {}
+    for it in items:
+        if "=" not in it:
+            raise ValueError(f"--grid {it!r}: expected KEY=V1,V2,... (e.g. rpm=700,1050,1400)")
+        k, v = it.split("=", 1)
+        k = k.strip()
+        vals = [x.strip() for x in v.split(",") if x.strip()]
+        if not k or not vals:
+            raise ValueError(f"--grid {it!r}: expected KEY=V1,V2,... (e.g. rpm=700,1050,1400)")
+        if k in grid:
+            raise ValueError(f"--grid {k} given twice")
+        grid[k] = [float(x) for x in vals] if k == "rpm" else vals
+    return grid
+
+
+def _slug(settings: dict) -> str:
+    if list(settings) == ["rpm"]:
+        return f"rpm{float(settings['rpm']):g}"
+    txt = ",".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in settings.items())
+    return "".join(c if c.isalnum() or c in "=,.-_" else "_" for c in txt)
+
+
+def _job(a):
+    settings, out_dir, scene, fidelity, sets, threads, duration = a
+    extra = [f"{k}={v}" for k, v in settings.items() if k != "rpm"]
+    return run_one(settings.get("rpm"), out_dir, scene, fidelity, list(sets) + extra, threads, duration)
+
+
+def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, sets=(), jobs=None,
+             duration=None, backend="auto", scheduler=None, log=print) -> dict:
+    """One simulation per point of the grid (the Cartesian product of its values).
+
+    Runs go through :func:`pipelines.jobs.run_jobs` (a process pool, or Dask
+    with ``backend="dask"`` / ``scheduler=ADDRESS``); each lands in its own
+    folder as it finishes, finished folders are reused, and a failed run is
+    reported without stopping the others.  ``rpm`` is the shaft speed; any
+    other key is a scene override (``--set`` syntax).  Where ``rpm`` varies,
+    each group of equal other settings gets the Eq. (7) fit.
+    """
+    import itertools
+
+    from pipelines.jobs import run_jobs
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    keys = list(grid)
+    points = [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))]
+    if not points:
+        raise ValueError("the grid is empty")
     cores = os.cpu_count() or 1
-    jobs = max(1, min(int(jobs or cores), len(rpms), cores))
-    threads = max(1, cores // jobs)
-    dirs = [out / f"rpm{float(r):g}" for r in rpms]
-    with ThreadPoolExecutor(max_workers=jobs) as ex:
-        futs = [ex.submit(run_one, r, d, scene, fidelity, list(sets), threads, duration, log)
-                for r, d in zip(rpms, dirs)]
-        summaries = [f.result() for f in futs]
-    res = fit_sweep(rpms, summaries)
-    res["runs"] = [str(d) for d in dirs]
-    res["fidelity"] = fidelity
+    jobs = max(1, min(int(jobs or cores), len(points), cores))
+    threads = 1 if scheduler else max(1, cores // jobs)
+    dirs = [out / _slug(p_) for p_ in points]
+    args = [(p_, d, scene, fidelity, list(sets), threads, duration) for p_, d in zip(points, dirs)]
+    summaries: list = [None] * len(points)
+    errors = []
+    be = backend if (backend != "auto" or scheduler) else ("process" if jobs > 1 else "serial")
+    for i, res, exc in run_jobs(_job, args, backend=be, jobs=jobs, scheduler=scheduler):
+        if exc is not None:
+            errors.append(f"{_label(points[i].get('rpm'), [f'{k}={v}' for k, v in points[i].items() if k != 'rpm'])}: {exc}")
+            if log:
+                log(f"failed: {errors[-1]}")
+        else:
+            summaries[i] = res
+            if log:
+                log(f"{dirs[i]}: done")
+    res: dict = {"format_version": 1, "grid": {k: list(v) for k, v in grid.items()},
+                 "runs": [{"settings": p_, "dir": str(d), "ok": s_ is not None,
+                           "abrasion_rate_g_s": (s_ or {}).get("abrasion_rate_g_s")}
+                          for p_, d, s_ in zip(points, dirs, summaries)],
+                 "errors": errors, "fidelity": fidelity}
+    if "rpm" in grid:
+        others = [k for k in keys if k != "rpm"]
+        groups: dict = {}
+        for p_, s_ in zip(points, summaries):
+            if s_ is not None and "abrasion_rate_g_s" in s_:
+                groups.setdefault(tuple(p_[k] for k in others), []).append((p_["rpm"], s_))
+        fits = []
+        for g, members in groups.items():
+            members.sort(key=lambda t: t[0])
+            f = fit_sweep([m[0] for m in members], [m[1] for m in members])
+            f["settings"] = dict(zip(others, g))
+            fits.append(f)
+        if len(fits) == 1 and not others:
+            res.update(fits[0])  # the plain speed sweep: rpm, abrasion_rate_g_s, p1, p2, r2 at top level
+            res["runs_dirs"] = [str(d) for d in dirs]
+        res["fits"] = fits
     (out / "sweep.json").write_text(json.dumps(res, indent=2))
+    if errors and not any(summaries):
+        raise RuntimeError("every run failed:\n" + "\n".join(errors))
     return res
+
+
+def run_sweep(rpms, out: Path, *, scene=None, fidelity=None, sets=(), jobs=None,
+              duration=None, log=print, backend="auto", scheduler=None) -> dict:
+    """The speed sweep: :func:`run_grid` over ``rpm`` alone; writes ``out/sweep.json``."""
+    return run_grid({"rpm": [float(r) for r in rpms]}, out, scene=scene, fidelity=fidelity, sets=sets,
+                    jobs=jobs, duration=duration, backend=backend, scheduler=scheduler, log=log)
