@@ -68,16 +68,53 @@ def fcc_sites(n):
     return pts
 
 
-def build_scene(n, workdir: Path, rolling="rolling_friction_cdt", effects=None, wear=False):
+def load_liggghts_data(path):
+    """Positions, velocities, angular velocities and box top from a LIGGGHTS granular data file."""
+    lines = Path(path).read_text().splitlines()
+    zhi = None
+    sec = None
+    atoms, vels = {}, {}
+    for ln in lines:
+        t = ln.split("#")[0].strip()
+        if not t:
+            continue
+        if t.endswith("zlo zhi"):
+            zhi = float(t.split()[1])
+            continue
+        if t in ("Atoms", "Velocities") or t.startswith("Atoms"):
+            sec = "Atoms" if t.startswith("Atoms") else t
+            continue
+        if t[0].isalpha():
+            sec = None
+            continue
+        f = t.split()
+        if sec == "Atoms":            # id type diameter density x y z ...
+            atoms[int(f[0])] = [float(x) for x in f[4:7]]
+        elif sec == "Velocities":     # id vx vy vz wx wy wz
+            vels[int(f[0])] = [float(x) for x in f[1:7]]
+    ids = sorted(atoms)
+    P = np.array([atoms[i] for i in ids])
+    V = np.array([vels.get(i, [0.0] * 6) for i in ids])
+    return P, V[:, :3], V[:, 3:6], zhi
+
+
+def build_scene(n, workdir: Path, rolling="rolling_friction_cdt", effects=None, wear=False, data=None):
     from ricedem.scene import scene_from_dict
-    pts = fcc_sites(n)
-    H = float(pts[:, 2].max() + RP + 0.002)
+    if data is not None:
+        pts, vel, omg, zhi = load_liggghts_data(data)
+        n = len(pts)
+        H = zhi - 0.0005                  # as drum.in: rotor height ztop - 0.5 mm, lid at zhi - 0.1 mm
+        lid = zhi - 0.0001
+    else:
+        pts = fcc_sites(n)
+        H = float(pts[:, 2].max() + RP + 0.002)
+        lid = H
+        rng = np.random.default_rng(15485863)
+        pts = pts + rng.uniform(-4e-5, 4e-5, pts.shape)
+        vel = rng.normal(0.0, 0.04, pts.shape)
     rotor, bars = workdir / "rotor.stl", workdir / "bars.stl"
     subprocess.run([sys.executable, str(PEER / "gen_rotor.py"), repr(H), str(rotor), str(bars)],
                    check=True, stdout=subprocess.DEVNULL)
-    rng = np.random.default_rng(15485863)
-    pts = pts + rng.uniform(-4e-5, 4e-5, pts.shape)
-    vel = rng.normal(0.0, 0.04, pts.shape)
     eff = effects or ["hertz_mindlin", "coulomb_friction", rolling, "gravity"] + (["wear"] if wear else [])
     mats = [{"name": "rice", "density": RHO, "shear_modulus": 1.0e6, "poisson": 0.25},
             {"name": "wall", "density": 7800.0, "youngs_modulus": 1.82e9, "poisson": 0.30}]
@@ -89,21 +126,22 @@ def build_scene(n, workdir: Path, rolling="rolling_friction_cdt", effects=None, 
     walls = [{"type": "cylinder", "name": "screen", "part": "screen", "material": "wall", "radius": R_SCREEN,
               "point": [0, 0, 0], "axis": [0, 0, 1], "side": "inside"},
              {"type": "plane", "name": "floor", "material": "wall", "point": [0, 0, 0], "normal": [0, 0, 1]},
-             {"type": "plane", "name": "lid", "material": "wall", "point": [0, 0, H], "normal": [0, 0, -1]},
+             {"type": "plane", "name": "lid", "material": "wall", "point": [0, 0, lid], "normal": [0, 0, -1]},
              {"type": "mesh", "name": "rotor", "part": "rotor", "material": "wall", "file": str(rotor),
               "motion": {"type": "rotate", "axis": [0, 0, 1], "point": [0, 0, 0], "rpm": 60.0 / period,
                          "start": 1e9, "driven": True}},
              {"type": "mesh", "name": "bars", "part": "bars", "material": "wall", "file": str(bars)}]
     raw = {"simulation": {"dt": DT, "effects": eff, "gravity": [0, 0, -9.81], "skin": 0.00044,
-                          "domain": {"min": [-0.0205, -0.0205, -0.0005], "max": [0.0205, 0.0205, H + 0.0005]}},
+                          "domain": {"min": [-0.0205, -0.0205, -0.0005], "max": [0.0205, 0.0205, lid + 0.0005]}},
            "materials": mats, "interactions": inter, "particles": parts, "walls": walls}
     return scene_from_dict(raw, name=f"drum-N{n}")
 
 
 def build_clump_scene(n_grains, workdir: Path):
-    """The same drum filled with n_grains 6.6 x 2.2 mm 5-sphere grains (random insertion)."""
+    """The same drum filled with n_grains 6.6 x 2.2 mm 5-sphere grains (random insertion in a
+    10 cm tall drum, then settling under gravity)."""
     from ricedem.scene import scene_from_dict
-    H = 0.06
+    H = 0.10
     rotor, bars = workdir / "rotor.stl", workdir / "bars.stl"
     subprocess.run([sys.executable, str(PEER / "gen_rotor.py"), repr(H), str(rotor), str(bars)],
                    check=True, stdout=subprocess.DEVNULL)
@@ -155,13 +193,13 @@ def time_run(sim, steps, spinup, rpm=600.0):
     return n * steps / wall, wall, sim.n_contacts() / max(n, 1)
 
 
-def bench_spheres(n, threads, steps, spinup, settle, workdir):
+def bench_spheres(n, threads, steps, spinup, settle, workdir, data=None):
     from ricedem import Simulation
-    sc = build_scene(n, workdir)
+    sc = build_scene(n, workdir, data=data)
     out = []
-    sim0 = Simulation(sc, threads=max(threads))
+    sim0 = Simulation(sc, threads=1)
     t0 = time.perf_counter()
-    sim0.step(settle)                                    # settle once, rotor at rest
+    sim0.step(0 if data else settle)                     # settle once, rotor at rest
     settle_wall = time.perf_counter() - t0
     state = sim0.snapshot()
     for th in threads:
@@ -172,7 +210,8 @@ def bench_spheres(n, threads, steps, spinup, settle, workdir):
                     "particle_steps_per_s": psps, "contacts_per_particle": z,
                     "liggghts_ref_psps": LIGGGHTS_REF.get((n, th)),
                     "ratio_vs_liggghts_ref": psps / LIGGGHTS_REF[(n, th)] if (n, th) in LIGGGHTS_REF else None,
-                    "settle_steps": settle, "settle_wall_s": settle_wall,
+                    "settle_steps": 0 if data else settle, "settle_wall_s": settle_wall,
+                    "start": f"LIGGGHTS settled bed {data}" if data else "own fcc + settle",
                     "rss_MB": _rss_mb()})
     return out
 
@@ -180,7 +219,7 @@ def bench_spheres(n, threads, steps, spinup, settle, workdir):
 def bench_clumps(n_grains, threads, steps, spinup, settle, workdir):
     from ricedem import Simulation
     sc = build_clump_scene(n_grains, workdir)
-    sim0 = Simulation(sc, threads=max(threads))
+    sim0 = Simulation(sc, threads=1)
     _insert_rotor_exclusion(sim0)
     sim0.step(settle)
     state = sim0.snapshot()
@@ -248,7 +287,7 @@ def run_liggghts(n, nproc, steps, spinup):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, nargs="+", default=[10000])
+    ap.add_argument("--n", type=int, nargs="*", default=[10000], help="sphere counts (none: skip)")
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--spinup", type=int, default=1000)
@@ -256,12 +295,17 @@ def main(argv=None):
     ap.add_argument("--clumps", type=int, default=0, help="also run a drum of this many 5-sphere grains")
     ap.add_argument("--memory", action="store_true", help="measure bytes per sphere (200k spheres)")
     ap.add_argument("--liggghts", action="store_true", help="run the LIGGGHTS peer too (run.sh)")
+    ap.add_argument("--liggghts-data", default=None, help="start from the peer's settled bed "
+                    "(e.g. /tmp/liggghts_drum/drum_N10000.data, written by run.sh)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as td:
-        for n in a.n:
-            rows += bench_spheres(n, a.threads, a.steps, a.spinup, a.settle, Path(td))
+        for n in [n for n in a.n if n > 0]:
+            data = a.liggghts_data
+            if data is None and a.liggghts and Path(f"/tmp/liggghts_drum/drum_N{n}.data").exists():
+                data = f"/tmp/liggghts_drum/drum_N{n}.data"
+            rows += bench_spheres(n, a.threads, a.steps, a.spinup, a.settle, Path(td), data=data)
             if a.liggghts:
                 for th in a.threads:
                     p = run_liggghts(n, th, a.steps, a.spinup)

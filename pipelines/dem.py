@@ -314,7 +314,15 @@ def default_cache_root() -> Path:
     return Path(base) / "ricemill"
 
 
-DEFAULT_FIDELITY = "quick"
+# The default run must let `ricemill validate` finish within 5 minutes on a
+# 2-core machine; only `smoke` (400 grains, 0.5 s) does.  Its rates are a
+# wiring check, said so in the report; `quick` and `paper` take 25 min to
+# hours (docs/mill.md) and are run with `ricedem sweep`, then passed as --dem.
+DEFAULT_FIDELITY = "smoke"
+FIDELITY_CAVEAT = {
+    "smoke": "fidelity 'smoke' (400 grains, 0.5 s simulated): a check that the pipeline works, not a "
+             "prediction; for numbers run `ricedem sweep --rpm 700 1050 1400 --fidelity quick` and pass it as --dem",
+}
 
 
 def cache_dir_for(cache_root: Path, scene: str = DEFAULT_SCENE, fidelity: str | None = DEFAULT_FIDELITY) -> Path:
@@ -403,7 +411,7 @@ def run_default(cache_root: Path, *, fidelity: str | None = DEFAULT_FIDELITY, ti
     target = cache_dir_for(cache_root, DEFAULT_SCENE, fidelity)
     if (target / "summary.json").is_file():
         try:
-            ds = load_dem([target], source=f"cached default run {target}")
+            ds = load_dem([target], source=f"cached default run {target}, {_fidelity_note(fidelity)}")
             return ds, ""
         except InputError as exc:
             log(f"ricemill: cached DEM run unusable ({exc}); running it again")
@@ -434,4 +442,11 @@ def run_default(cache_root: Path, *, fidelity: str | None = DEFAULT_FIDELITY, ti
     if target.exists():
         shutil.rmtree(target, ignore_errors=True)
     os.replace(tmp, target)
-    return load_dem([target], source=f"default run {target} ({time.time() - t0:.0f} s)"), ""
+    return load_dem([target], source=f"default run {target} ({time.time() - t0:.0f} s), "
+                              f"{_fidelity_note(fidelity)}"), ""
+
+
+def _fidelity_note(fidelity: str | None) -> str:
+    if not fidelity:
+        return "the full scene (fidelity 'paper')"
+    return FIDELITY_CAVEAT.get(fidelity, f"fidelity '{fidelity}'")

@@ -60,9 +60,9 @@ class Estimate:
     def fmt(self, digits: int = 3) -> str:
         if not self.known:
             return "n/a"
-        s = f"{self.value:.{digits}g}"
+        s = f"{self.value + 0.0:.{digits}g}"   # + 0.0: no "-0"
         if self.lo is not None and self.hi is not None:
-            s += f" [{self.lo:.{digits}g}, {self.hi:.{digits}g}]"
+            s += f" [{self.lo + 0.0:.{digits}g}, {self.hi + 0.0:.{digits}g}]"
         return s + (f" {self.unit}" if self.unit else "")
 
 
@@ -579,9 +579,13 @@ def prediction_evidence(size_ev: dict, internals: dict, inp: SizeInputs, w: Wear
         ks_ref_boot = _ks_rows(b.boot, a.boot)
         from scipy.stats import ks_2samp
         p_ks = float(ks_2samp(pred, a.sizes).pvalue)
-        thr = BROKEN_FRACTION * pmode
+        # small-size tails, each below 3/4 of its own whole-kernel length (as for the fragment share):
+        # compares the shape of the lower tails even where the prediction misses the shift
+        d90 = hazen_quantiles(b.sizes, [0.9])[0]
+        thr = BROKEN_FRACTION * mode_b * hazen_quantiles(pred, [0.9])[0] / d90
+        thr_meas = size_ev["fragment_threshold_after_mm"]
         k_pred = int(np.sum(pred < thr))
-        k_meas = int(np.sum(a.sizes < thr))
+        k_meas = int(np.sum(a.sizes < thr_meas))
         explained = pred_shift / meas_shift if meas_shift != 0 else float("nan")
         with np.errstate(divide="ignore", invalid="ignore"):
             expl_boot = pred_shift_boot / meas_shift_boot
@@ -599,6 +603,7 @@ def prediction_evidence(size_ev: dict, internals: dict, inp: SizeInputs, w: Wear
             "ks_p_value": p_ks,
             "ks_distance_unmilled": _interval(ks_ref, ks_ref_boot),
             "tail_threshold_mm": thr,
+            "tail_threshold_measured_mm": thr_meas,
             "tail_share_predicted": share_estimate(k_pred, pred.size),
             "tail_share_measured": share_estimate(k_meas, a.n),
             "tail_excess": share_difference(k_meas, a.n, k_pred, pred.size),

@@ -50,7 +50,7 @@ class Options:
     seed: int = 0
     no_dem: bool = False
     cache_dir: Path | None = None
-    dem_timeout: float = 1800.0
+    dem_timeout: float = 240.0
     fidelity: str | None = dem_mod.DEFAULT_FIDELITY
 
 

@@ -184,7 +184,7 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
     rules.append(Rule("P2-tail-not-predicted", "A tail of small kernels the wear prediction lacks", bool(p2),
                       FRAGMENTATION, "decisive",
                       {"tail_excess": tail, "tail_threshold_mm": pred.get("tail_threshold_mm") if pred else None},
-                      f"lower 95% bound of (measured - predicted) share below 3/4 of the predicted mode "
+                      f"lower 95% bound of (measured - predicted) share below 3/4 of each one's whole kernel "
                       f"> {FRAGMENT_EXCESS:g}", available=isinstance(tail, Estimate),
                       text=(f"measured excess of small kernels over the abrasion prediction {tail.fmt()}"
                             if isinstance(tail, Estimate) else "no wear prediction (DEM unavailable)")))

@@ -1,8 +1,6 @@
 """`simulate_scene`: the plain function behind `ricedem simulate` (scene -> run folder)."""
 from __future__ import annotations
 
-import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -62,6 +60,13 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
             sim.run(remaining, observers=observers, sample_every=sample_every, progress=progress,
                     checkpoint=ck if ck_every > 0 else None, checkpoint_every=ck_every,
                     on_frame=writer.frame if writer else None, frame_every=vtk)
+    except ValueError as exc:
+        if isinstance(exc, SceneError):
+            raise
+        # an observer refusing the run's outcome (e.g. too short for its statistics)
+        write_particles_csv(sim, out / "particles_final.csv")
+        write_summary(sim, out / "summary.json", {"status": "observer_error", "error": str(exc)})
+        raise SceneError(str(exc)) from None
     except InstabilityError as exc:
         lg = exc.last_good
         if lg is not None:

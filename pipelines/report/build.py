@@ -211,7 +211,8 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
                        nowrap_cols=(0,)))
     parts.append(table(("software", "version"), sorted(versions.items())))
 
-    html = page(mechanism=verdict.dominant_mechanism, reasons=verdict.reasons, basis=verdict.basis,
+    html = page(mechanism=verdict.dominant_mechanism, reasons=verdict.reasons,
+                basis=f"{verdict.basis}; DEM wear closes the loop: {verdict.closure}",
                 version=versions.get("ricemill", "?"),
                 generated=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), body="\n".join(parts))
     report = out / "report.html"

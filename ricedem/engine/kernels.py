@@ -108,23 +108,11 @@ def pair_forces(tang, cap, roll, wear, pi, pj, hist, spos, srad, sbody, smat, sv
         rj = srad[j]
         rs = ri + rj
         if d2 >= rs * rs or d2 == 0.0:
+            # not touching: reset the spring; pf/pti/ptj are not read when povl[k] == 0
             hist[k, 0] = 0.0
             hist[k, 1] = 0.0
             hist[k, 2] = 0.0
-            pf[k, 0] = 0.0
-            pf[k, 1] = 0.0
-            pf[k, 2] = 0.0
-            pti[k, 0] = 0.0
-            pti[k, 1] = 0.0
-            pti[k, 2] = 0.0
-            ptj[k, 0] = 0.0
-            ptj[k, 1] = 0.0
-            ptj[k, 2] = 0.0
             povl[k] = 0.0
-            if wear:
-                pfn[k] = 0.0
-                pvt[k] = 0.0
-                pvn[k] = 0.0
             continue
         dist = math.sqrt(d2)
         delta = rs - dist
@@ -290,6 +278,8 @@ def sphere_forces(tang, cap, roll, wear, has_mesh,
         ovl = 0.0
         wpp = 0.0
         for k in range(pstart[s], pstart[s + 1]):
+            if povl[k] <= 0.0:
+                continue
             fx += pf[k, 0]
             fy += pf[k, 1]
             fz += pf[k, 2]
@@ -302,6 +292,8 @@ def sphere_forces(tang, cap, roll, wear, has_mesh,
                 wpp += pfn[k] * pvt[k]
         for q in range(tstart[s], tstart[s + 1]):
             k = tlist[q]
+            if povl[k] <= 0.0:
+                continue
             fx -= pf[k, 0]
             fy -= pf[k, 1]
             fz -= pf[k, 2]

@@ -1,6 +1,6 @@
 """Cell lists (counting sort) and Verlet lists for sphere pairs and sphere-wall candidates.
 
-Pairs are stored once (i < j) in CSR form by i (`pstart`, `pj`) plus a transposed index by j
+Pairs are stored once (half-shell search, in the row of the sphere that found them) in CSR form by i (`pstart`, `pj`) plus a transposed index by j
 (`tstart`, `tlist`) so that forces can be gathered per sphere without write conflicts.
 Lists are rebuilt when the largest sphere displacement since the last build exceeds half the
 skin (or, for walls, when sphere + wall displacement exceed the skin); contact history is carried
@@ -60,8 +60,10 @@ def gather_sorted(order, spos, srad, sbody, ps, rs, bs):
 
 @njit(parallel=True, cache=True)
 def scan_pairs(fill, ps, rs, bs, order, cell, cstart, nx, ny, nz, skin, counts, pstart, pi, pj):
-    """fill=False: count the pairs (i<j, other body, gap < skin) of each sphere i into counts[i];
-    fill=True: write them at pstart[i]. Loops run over spheres in cell order."""
+    """Half-shell cell search: every pair of spheres of different bodies with a gap below the
+    skin is found once, by the sphere that comes first in cell order, and stored in that
+    sphere's row (so pi[k] is not always < pj[k]). fill=False counts per sphere, fill=True writes
+    the pairs at pstart[i]. Rows are in a fixed order for a given configuration."""
     n = order.shape[0]
     for q in prange(n):
         i = order[q]
@@ -78,21 +80,24 @@ def scan_pairs(fill, ps, rs, bs, order, cell, cstart, nx, ny, nz, skin, counts, 
         if fill:
             k = pstart[i]
         m = 0
-        for dz in range(-1, 2):
+        for dz in range(0, 2):
             jz = iz + dz
-            if jz < 0 or jz >= nz:
+            if jz >= nz:
                 continue
             for dy in range(-1, 2):
+                if dz == 0 and dy < 0:
+                    continue
                 jy = iy + dy
                 if jy < 0 or jy >= ny:
                     continue
                 base = (jz * ny + jy) * nx
-                x0 = max(ix - 1, 0)
                 x1 = min(ix + 1, nx - 1)
-                # cells x0..x1 of this row are contiguous in the sorted order
-                for q2 in range(cstart[base + x0], cstart[base + x1 + 1]):
-                    j = order[q2]
-                    if j <= i or bs[q2] == bi:
+                if dz == 0 and dy == 0:
+                    a = q + 1                       # rest of the own cell, then cell ix+1
+                else:
+                    a = cstart[base + max(ix - 1, 0)]
+                for q2 in range(a, cstart[base + x1 + 1]):
+                    if bs[q2] == bi:
                         continue
                     ex = ps[q2, 0] - xi
                     ey = ps[q2, 1] - yi
@@ -101,7 +106,7 @@ def scan_pairs(fill, ps, rs, bs, order, cell, cstart, nx, ny, nz, skin, counts, 
                     if ex * ex + ey * ey + ez * ez < cut * cut:
                         if fill:
                             pi[k] = i
-                            pj[k] = j
+                            pj[k] = order[q2]
                             k += 1
                         m += 1
         if not fill:
@@ -136,12 +141,23 @@ def transfer_pairs(old_pstart, old_pj, old_hist, pstart, pj, hist, reset):
             if reset[i] or reset[pj[k]]:
                 continue
             j = pj[k]
+            found = False
             for q in range(old_pstart[i], old_pstart[i + 1]):
                 if old_pj[q] == j:
                     hist[k, 0] = old_hist[q, 0]
                     hist[k, 1] = old_hist[q, 1]
                     hist[k, 2] = old_hist[q, 2]
+                    found = True
                     break
+            if not found:
+                # the pair was stored the other way round (j, i): displacement of i w.r.t. j
+                # is minus that of j w.r.t. i
+                for q in range(old_pstart[j], old_pstart[j + 1]):
+                    if old_pj[q] == i:
+                        hist[k, 0] = -old_hist[q, 0]
+                        hist[k, 1] = -old_hist[q, 1]
+                        hist[k, 2] = -old_hist[q, 2]
+                        break
 
 
 @njit(cache=True)

@@ -51,13 +51,16 @@ class State:
     @property
     def wear_work_pp(self):
         sim = self._sim
+        if not sim.f_wear:
+            return np.zeros(sim.B)
         return np.bincount(sim.sbody, weights=sim.wear_pp_s, minlength=sim.B)
 
     @property
     def wear_work_pw(self):
         sim = self._sim
         out = np.zeros((sim.B, max(sim.W, 1)))
-        np.add.at(out, sim.sbody, sim.wear_pw_s)
+        if sim.f_wear:
+            np.add.at(out, sim.sbody, sim.wear_pw_s)
         return out[:, :sim.W]
 
 
@@ -157,7 +160,7 @@ class Simulation:
         self.threads = self._threads_req or (1 if self.S < 4000 else numba.config.NUMBA_NUM_THREADS)
         self.state = State(self)
         self.spheres = Spheres(self)
-        self._last_good = self.snapshot()
+        self._last_good = self.light_snapshot()
 
     # ------------------------------------------------------------------ construction
     def _body_list(self, d):
@@ -243,7 +246,7 @@ class Simulation:
         self.sF = np.zeros((S, 3))
         self.sT = np.zeros((S, 3))
         self.sovl = np.zeros(S)
-        self.wear_pp_s = np.zeros(S)
+        self.wear_pp_s = np.zeros(S if self.f_wear else 0)
         self.flag = np.zeros(B, np.int64)
         self._place_spheres()
         self.rmax = float(self.srad.max()) if S else 1.0
@@ -503,7 +506,8 @@ class Simulation:
         self.wc_elem = np.zeros(0, np.int64)
         self.whist = np.zeros((0, 3))
         self.wside = np.zeros(0, np.int64)
-        self.wear_pw_s = np.zeros((S, max(self.W, 1)))
+        # per-sphere wear sums exist only when "wear" is an effect
+        self.wear_pw_s = np.zeros((S if self.f_wear else 0, max(self.W, 1)))
         self._reset = np.zeros(S, np.bool_)
         self._wall_geo_ref = self.wall_geo.copy()
         self._alloc_pair_out(0)
@@ -708,6 +712,18 @@ class Simulation:
             self._update_walls(tn)
         if self._need_rebuild():
             self._rebuild()
+        self._forces()
+        K.call(K.second_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
+                      self.bomega, self.bquat, self.bF, self.bT, self.bmass, self.binert,
+                      self.bs_start, self.spos, self.sF, self.sT, self.g, dt, self.lo, self.hi,
+                      self.flag)
+        self.t = tn
+        self.step_count += 1
+        self._guard()
+
+    def _forces(self):
+        """Contact forces of the current configuration (the scene's effects only)."""
+        dt = self.dt
         K.call(K.pair_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.pi, self.pj,
                       self.phist, self.spos, self.srad, self.sbody, self.smat, self.svel,
                       self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
@@ -722,20 +738,13 @@ class Simulation:
                         self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
                         self.sF, self.sT, self.sovl, self.wfn, self.wvt, self.wvn, self.wcp,
                         self.wnrm, self.wact, self.wear_pp_s, self.wear_pw_s)
-        K.call(K.second_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
-                      self.bomega, self.bquat, self.bF, self.bT, self.bmass, self.binert,
-                      self.bs_start, self.spos, self.sF, self.sT, self.g, dt, self.lo, self.hi,
-                      self.flag)
-        self.t = tn
-        self.step_count += 1
-        self._guard()
 
     def _guard(self):
         fl = int(self.flag.max()) if self.B else 0
         ov = float(self.sovl.max()) if self.S else 0.0
         if fl == 0 and ov <= self.max_overlap:
             if self.step_count % 200 == 0 or self._last_good is None:
-                self._last_good = self.snapshot()
+                self._last_good = self.light_snapshot()
             return
         if fl == 2 and ov <= self.max_overlap and self.on_leave == "remove":
             gone = np.nonzero(self.flag == 2)[0]
@@ -862,6 +871,13 @@ class Simulation:
               "wc_wall", "wc_elem", "whist", "wside", "wear_pp_s", "wear_pw_s", "tri_wear",
               "povl", "wact", "sovl")
 
+    def light_snapshot(self):
+        """Body state only (what the stability guard keeps as the last good state)."""
+        d = {k: getattr(self, k).copy() for k in ("bpos", "bvel", "bomega", "bquat", "bL", "active")}
+        d["t"] = self.t
+        d["step_count"] = self.step_count
+        return d
+
     def snapshot(self):
         d = {k: getattr(self, k).copy() for k in self._STATE}
         d["t"] = self.t
@@ -873,8 +889,28 @@ class Simulation:
         return d
 
     def restore(self, d):
+        # shapes are checked: the kernels do not bounds-check, a mismatched state must not reach them
+        for k in ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "active"):
+            if np.shape(d[k])[0] != self.B:
+                raise ValueError(f"state has {np.shape(d[k])[0]} bodies, the scene {self.B}")
+        for k in ("spos", "svel", "sref", "disp2", "sovl"):
+            if np.shape(d[k])[0] != self.S:
+                raise ValueError(f"state has {np.shape(d[k])[0]} spheres, the scene {self.S}")
+        if len(d["pstart"]) != self.S + 1 or len(d["wstart"]) != self.S + 1:
+            raise ValueError("neighbour lists do not match the scene")
+        if len(d["tri_wear"]) != self.T:
+            raise ValueError(f"state has {len(d['tri_wear'])} wall triangles, the scene {self.T}")
         for k in self._STATE:
             setattr(self, k, np.array(d[k]))
+        # wear sums exist only with the "wear" effect: re-create them if the state came from a
+        # run with other effects
+        ws = (self.S if self.f_wear else 0, max(self.W, 1))
+        if self.wear_pw_s.shape != ws:
+            self.wear_pw_s = np.zeros(ws)
+        if self.wear_pp_s.shape != (ws[0],):
+            self.wear_pp_s = np.zeros(ws[0])
+        if self.wc_wall.size and int(self.wc_wall.max()) >= max(self.W, 1):
+            raise ValueError("state refers to walls the scene does not have")
         self.t = float(d["t"])
         self.step_count = int(d["step_count"])
         self._fac_inserted = [int(x) for x in d["fac_inserted"]]
@@ -890,7 +926,7 @@ class Simulation:
         self._reset = np.zeros(self.S, np.bool_)
         self._update_walls(self.t)
         # forces of the last step are needed for the first half kick: bF/bT are in the state
-        self._last_good = self.snapshot()
+        self._last_good = self.light_snapshot()
 
     def save_checkpoint(self, path):
         d = self.snapshot()

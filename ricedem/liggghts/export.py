@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ricedem.geometry import TriMesh, rotation_matrix
+from ricedem.geometry import TriMesh
 from ricedem.particles import ellipsoid_template, sphere_template, spheres_template
 from ricedem.stats import OTHER, wall_types
 
@@ -585,15 +585,15 @@ def export_scene(scene, out_dir, rolling: str = "cdt", rpm: float | None = None,
         if f["rate"] is None:
             # general fix-insert keywords (start, ntry_mc) before the insert/pack ones
             add(f"fix ins{fi} all insert/pack seed {s2} distributiontemplate pdd{fi} vel constant {v} "
-                f"insert_every once overlapcheck yes all_in yes ntry_mc 100000"
+                f"insert_every once overlapcheck yes all_in yes"
                 + (f" start {start_step}" if start_step else "")
-                + f" particles_in_region {f['count'] + already} region fac{fi}")
+                + f" ntry_mc 100000 particles_in_region {f['count'] + already} region fac{fi}")
         else:
             every = max(1, int(round(0.005 / dt)))
             add(f"fix ins{fi} all insert/rate/region seed {s2} distributiontemplate pdd{fi} "
                 f"nparticles {f['count']} particlerate {_g(f['rate'])} insert_every {every} "
-                f"overlapcheck yes all_in yes vel constant {v} ntry_mc 100000"
-                + (f" start {start_step}" if start_step else "") + f" region fac{fi}")
+                f"overlapcheck yes all_in yes vel constant {v}"
+                + (f" start {start_step}" if start_step else "") + f" ntry_mc 100000 region fac{fi}")
         fac_meta.append({"index": fi, "count": f["count"], "radius": rr, "start_step": start_step})
     add("")
     add("fix integr all nve/sphere")
@@ -717,4 +717,4 @@ def _readme(scene, meta) -> str:
 
 
 __all__ = ["export_scene", "ExportError", "find_liggghts", "plane_mesh", "cylinder_mesh",
-           "load_wall_mesh", "mill_statistics", "liggghts_seed", "rotation_matrix"]
+           "load_wall_mesh", "mill_statistics", "liggghts_seed"]

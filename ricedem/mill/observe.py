@@ -101,6 +101,9 @@ class MillObserver:
             particle_volume=self.particle_volume, k=float(p["archard_k"]), h=float(p["hardness"]),
             rho=self._grain_density(sim, scene_data), pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]))
         self.stats.pdf.threshold = float(p["breakage_speed"])
+        rmin = getattr(sim, "rmin", None)
+        if rmin:
+            self.stats.wall_shift = 0.5 * float(rmin)
         self.sample_every = int(sample_every)
         self.timeseries: list[dict] = []
         self._next_ts = -np.inf
@@ -173,7 +176,8 @@ class MillObserver:
             self._next_ts = t + float(self.p["timeseries_every"]) - 1e-12
         if t >= self.shaft_start:
             self.stats.add_sample(t, contacts.body_i, contacts.body_j, contacts.wall, contacts.point,
-                                  contacts.fn, contacts.vt, contacts.vn, grain_pos=st.pos[act])
+                                  contacts.fn, contacts.vt, contacts.vn, grain_pos=st.pos[act],
+                                  normal=getattr(contacts, "normal", None))
         if self.ck_steps and sim.step_count % self.ck_steps == 0:
             self.save_state(sim)       # same step as the engine's checkpoint
 

@@ -46,12 +46,15 @@ class ContactStatistics:
         Free volume of each region, m3 (for porosity).
     particle_volume : float, optional
         Volume of one grain, m3 (for porosity).
+    wall_shift : float
+        How far (m) a wall contact's point is moved back into its particle
+        before the region test; less than the smallest sphere radius.
     """
 
     def __init__(self, regions: Regions, wall_parts, n_grains: int, dt: float, *,
                  region_volume=None, particle_volume=None,
                  k: float = K_RICE, h: float = H_RICE, rho: float = RHO_RICE,
-                 pdf_v_max: float = 12.0, pdf_bins: int = 1200):
+                 pdf_v_max: float = 12.0, pdf_bins: int = 1200, wall_shift: float = 0.3e-3):
         if not dt > 0:
             raise ValueError(f"ContactStatistics: dt must be > 0, got {dt}")
         self.regions = regions
@@ -63,6 +66,7 @@ class ContactStatistics:
         self.region_volume = None if region_volume is None else np.asarray(region_volume, dtype=np.float64)
         self.particle_volume = particle_volume
         self.pdf_v_max, self.pdf_bins = pdf_v_max, pdf_bins
+        self.wall_shift = float(wall_shift)
         self.t: list[float] = []
         self._count: list[np.ndarray] = []
         self._fn: list[np.ndarray] = []
@@ -107,8 +111,15 @@ class ContactStatistics:
     def n_samples(self) -> int:
         return len(self.t)
 
-    def add_sample(self, t: float, body_i, body_j, wall, point, fn, vt, vn, grain_pos=None) -> None:
-        """Add one snapshot of all active contacts (and optionally grain centres)."""
+    def add_sample(self, t: float, body_i, body_j, wall, point, fn, vt, vn, grain_pos=None,
+                   normal=None) -> None:
+        """Add one snapshot of all active contacts (and optionally grain centres).
+
+        A wall contact's point lies on the wall, e.g. exactly on the screen,
+        where it cannot tell a grain inside the chamber from one outside it.
+        With ``normal`` (unit, from the particle into the wall) such a contact
+        is placed ``wall_shift`` back into its particle for the region test.
+        """
         nr = self.regions.n
         body_i = np.asarray(body_i, dtype=np.int64)
         body_j = np.asarray(body_j, dtype=np.int64)
@@ -120,7 +131,13 @@ class ContactStatistics:
             if len(a) != n:
                 raise ValueError(f"ContactStatistics.add_sample: {name} has {len(a)} rows, fn has {n}")
         ctype = classify(body_j, wall, self.types_of_walls)
-        reg = self.regions.index(point)
+        where = point
+        if normal is not None:
+            normal = np.asarray(normal, dtype=np.float64).reshape(-1, 3)
+            if len(normal) != n:
+                raise ValueError(f"ContactStatistics.add_sample: normal has {len(normal)} rows, fn has {n}")
+            where = point - np.where((body_j < 0)[:, None], normal * self.wall_shift, 0.0)
+        reg = self.regions.index(where)
         rate = archard_volume(fn, vt, self.k, self.h)            # per grain charged
         weight = np.where(ctype == PP, 2.0, 1.0)
         in_ch = (reg >= 0) & (ctype != OTHER)

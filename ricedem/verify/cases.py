@@ -12,6 +12,19 @@ values are closed forms, never fitted numbers:
   `normal_attraction = false` (with the calibrated damping) so that the normal impulse is exactly
   m* (1+e) v_n (with attraction the friction cap |F_n| integrates to slightly more).
   A "rigid" wall is a material with E = 1e30 Pa.
+
+Set-ups (materials E, nu, rho as published): 1 glass / limestone R = 10 mm, +/-10 m/s;
+2 Al alloy / Mg alloy R = 0.1 m onto a rigid plane at 0.2 m/s; 3 Al oxide / cast iron
+R = 2.5 mm at 3.9 m/s, e = 0.2 ... 1; 4 Al oxide R = 2.5 mm, 3.9 m/s at 45/60/80 deg, mu = 0.092,
+e = 0.98; 5 steel / polyethylene, v_n = 5 m/s, v_t/(mu v_n) = 10 and 14, mu = 0.3, e = 1
+(R = 10 mm is our choice: the gross-sliding result does not depend on it); 6 Al alloy / nylon
+R = 0.1 m, v_n = 0.2 m/s, spin 10 and 20 rad/s, mu = 0.4, e = 0.5; 7 two identical Al alloy /
+copper spheres R = 0.1 m at +/-0.2 m/s spinning 10 and 20 rad/s, mu = 0.4, e = 0.5; 8 a sphere
+R = 0.1 m at 0.2 m/s spinning 20 rad/s onto a fixed sphere R = 0.5 m (density x 1e6), Al alloy /
+nylon, mu = 0.4, e = 0.5. Only gross-sliding speeds are checked in 4-8 (where a closed form
+exists); the stick-slip region depends on the tangential compliance model.
+Spin changes are compared with a tolerance that includes 0.5 d_max/R: the torque arm is R - d/2
+while the rigid-body formula uses R.
 """
 from __future__ import annotations
 

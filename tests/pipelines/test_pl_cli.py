@@ -125,7 +125,7 @@ def test_default_dem_run_is_cached(tmp_path, monkeypatch):
 import sys
 from pathlib import Path
 from pipelines import synthetic as S
-assert sys.argv[1:3] == ["simulate", "--out"] and sys.argv[4:] == ["--fidelity", "quick"], sys.argv
+assert sys.argv[1:3] == ["simulate", "--out"] and sys.argv[4:] == ["--fidelity", "smoke"], sys.argv
 with open({str(calls)!r}, "a") as f:
     f.write("x")
 S.write_dem_run(Path(sys.argv[3]), 1400.0, n_grains=200)

@@ -127,3 +127,21 @@ def test_prediction_ks_matches_scipy_and_tips_shortens_more():
     tip = E.prediction_evidence(ev, internals, inp, E.WearInputs(rates, 60.0, "tips"))["dem"]
     assert uni["ks_distance"].value == pytest.approx(ks_2samp(uni["sizes_mm"], a["major_mm"]).statistic)
     assert tip["median_shift"].value < uni["median_shift"].value < 0
+
+
+def test_tail_rule_not_fooled_when_the_prediction_misses_the_shift():
+    # after = a 1 mm abrasion shift, the DEM wear almost nothing: the prediction misses the shift,
+    # but the measured tail has the same shape as the predicted one, so no "tail the prediction lacks"
+    b = S.whole_kernels(500, seed=31)
+    a = S.abraded(b, 1.0, seed=32)
+    inp = E.SizeInputs(b["major_mm"].to_numpy(), a["major_mm"].to_numpy(), b["minor_mm"].to_numpy(), 200, 0)
+    ev, internals = E.size_evidence(inp)
+    q = E.prediction_evidence(ev, internals, inp, E.WearInputs(np.full(300, 1e-14), 60.0))["dem"]
+    assert q["shift_explained"].hi < 0.05
+    assert abs(q["tail_excess"].value) < 0.01 and q["tail_excess"].lo < 0.03
+    # with real fragments the tail rule does see them
+    f = S.fragmented(b, 0.3, shift_mm=1.0, seed=33)
+    inp2 = E.SizeInputs(b["major_mm"].to_numpy(), f["major_mm"].to_numpy(), b["minor_mm"].to_numpy(), 200, 0)
+    ev2, internals2 = E.size_evidence(inp2)
+    q2 = E.prediction_evidence(ev2, internals2, inp2, E.WearInputs(np.full(300, 1e-14), 60.0))["dem"]
+    assert q2["tail_excess"].lo > 0.2

@@ -30,7 +30,7 @@ def test_default_run_with_the_real_dem(tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)
     t = time.time()
     res = CliRunner().invoke(main, ["validate", "--out", str(tmp_path / "report"),
-                                    "--cache-dir", str(tmp_path / "cache")])
+                                    "--cache-dir", str(tmp_path / "cache"), "--dem-timeout", "600"])
     first = time.time() - t
     assert res.exit_code == 0, res.output
     v = json.loads((tmp_path / "report" / "verdict.json").read_text())

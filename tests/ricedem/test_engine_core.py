@@ -49,7 +49,8 @@ def test_neighbour_list_finds_every_touching_pair():
     sim = Simulation(make_scene(parts, effects=["hertz"], gravity=(0, 0, 0),
                                 extra_sim={"max_overlap_fraction": 1.9}))
     sim._rebuild()
-    got = set(zip(sim.pi.tolist(), sim.pj.tolist()))
+    got = {(min(a, b), max(a, b)) for a, b in zip(sim.pi.tolist(), sim.pj.tolist())}
+    assert len(got) == len(sim.pi)                       # each pair stored once
     d = np.linalg.norm(sim.spos[:, None] - sim.spos[None], axis=2)
     cut = sim.srad[:, None] + sim.srad[None] + sim.skin
     want = {(i, j) for i in range(n) for j in range(i + 1, n) if d[i, j] < cut[i, j]}
@@ -169,3 +170,18 @@ def test_factory_inserts_without_overlap():
     other = sim.sbody[:, None] != sim.sbody[None]
     assert not np.any((d < cut) & other)
     sim.step(200)                                         # and it runs
+
+
+def test_history_survives_neighbour_rebuilds():
+    """Rebuilding the lists every step (pairs found in another order or orientation) must carry
+    the tangential springs over exactly: same trajectory as the normal rebuild schedule."""
+    a = Simulation(_bed(EFF + ["rolling_friction"]))
+    b = Simulation(_bed(EFF + ["rolling_friction"]))
+    for _ in range(300):
+        a.step()
+        b._force_rebuild = True
+        b.step()
+    assert b.n_rebuilds == 300 and a.n_rebuilds < 100
+    assert np.abs(np.abs(a.phist).sum() - np.abs(b.phist).sum()) < 1e-9 * max(np.abs(a.phist).sum(), 1e-30)
+    assert np.allclose(a.bpos, b.bpos, rtol=0, atol=1e-12)
+    assert np.allclose(a.bomega, b.bomega, rtol=1e-9, atol=1e-9)

@@ -241,3 +241,65 @@ def test_no_attraction_is_limitforce_after_the_wall_args(tmp_path):
     assert re.search(r"^fix meshwalls .* meshes mesh_shaft mesh_ribs mesh_screen limitForce on$", deck, re.M)
     assert re.search(r"^fix wall_floor .* zplane 0\.05 limitForce on ", deck, re.M)
     assert any("limitForce on" in n for n in meta["notes"])
+
+
+def test_factory_insertion_keyword_order(tmp_path):
+    """LIGGGHTS 3.8 parses fix insert's keywords in order: the general ones (start before
+    ntry_mc) before the style's own (particles_in_region, region); checked against the binary."""
+    toml = tmp_path / "f.toml"
+    toml.write_text("""
+[simulation]
+dt = 1e-5
+duration = 2e-3
+effects = ["hertz_mindlin", "coulomb_friction", "gravity"]
+[[materials]]
+name = "rice"
+density = 1550.0
+shear_modulus = 1.0e6
+poisson = 0.25
+[[interactions]]
+pair = ["rice", "rice"]
+restitution = 0.68
+static_friction = 0.15
+[[templates]]
+name = "g"
+type = "sphere"
+radius = 1.1e-3
+[[factories]]
+template = "g"
+material = "rice"
+count = 50
+start = 1e-3
+region = { type = "box", min = [-0.01, -0.01, 0.002], max = [0.01, 0.01, 0.02] }
+[[walls]]
+type = "plane"
+material = "rice"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+""")
+    export_scene(load_scene(toml), tmp_path / "o")
+    deck = (tmp_path / "o" / "in.ricemill").read_text()
+    assert re.search(r"^region fac0 block -0\.01 0\.01 -0\.01 0\.01 0\.002 0\.02 units box$", deck, re.M)
+    assert re.search(r"^fix ins0 all insert/pack seed \d+ distributiontemplate pdd0 vel constant 0\.0 0\.0 0\.0 "
+                     r"insert_every once overlapcheck yes all_in yes start 100 ntry_mc 100000 "
+                     r"particles_in_region 50 region fac0$", deck, re.M)
+    assert "particletemplate/sphere" in deck and "radius constant 0.0011" in deck
+    assert "0 atoms" in (tmp_path / "o" / "particles.data").read_text()
+
+
+def test_register_never_breaks_the_cli():
+    import click
+
+    from ricedem.liggghts.cli import register
+
+    @click.group()
+    def g():
+        pass
+
+    @g.command("export")
+    def _export():
+        pass
+
+    with pytest.warns(UserWarning, match="export is a command"):
+        register(g)
+    assert isinstance(g.commands["analyze"], click.Group) and "liggghts" in g.commands["analyze"].commands

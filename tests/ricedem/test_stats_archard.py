@@ -140,3 +140,21 @@ def test_window_starts_at_chunk_boundary_and_state_round_trip():
     assert res2["by_type_g_s"]["pr"] == pytest.approx(3 * pr)
     with pytest.raises(ValueError, match="averaging window"):
         st.result(t_from=5.0)
+
+
+def test_screen_contacts_sorted_by_the_particle_side():
+    """A screen contact's point lies on the screen itself; the normal (from
+    the particle into the wall) decides whether the grain is in the chamber
+    (counted) or in the hopper annulus outside it (not counted)."""
+    ap = 0.0178
+    reg = Regions(z0=0.05, dz=0.01, n=8, apothem=ap, sides=8)
+    st = ContactStatistics(reg, WALLS, n_grains=2, dt=DT)
+    on_screen = np.array([[ap, 0.0, 0.075], [ap, 0.0, 0.075]])
+    st.add_sample(0.0, body_i=np.array([0, 1]), body_j=np.array([-1, -1]), wall=np.array([3, 3]),
+                  point=on_screen, fn=np.array([1.0, 1.0]), vt=np.array([1.0, 1.0]),
+                  vn=np.array([0.1, 0.1]),
+                  normal=np.array([[1.0, 0, 0], [-1.0, 0, 0]]))   # grain 0 inside, grain 1 outside
+    res = st.result(n_blocks=1)
+    assert res["contact_number"][2].tolist() == [0, 0, 1]
+    assert res["by_type_g_s"]["ps"] == pytest.approx(0.04 * 1.0 * 1.0 / 50e6 * 1550e3)
+    assert res["grain_volume_rate_m3_s"].tolist() == pytest.approx([0.04 / 50e6, 0.0])
