@@ -72,7 +72,7 @@ def main():
 @click.option("--cache-dir", type=click.Path(path_type=Path), default=None,
               help="Cache of the default DEM run (default $RICEMILL_CACHE or ~/.cache/ricemill).")
 @click.option("--fidelity", default="smoke", show_default=True,
-              help="Preset of the default DEM run (`ricedem simulate --fidelity`); '' for the full scene.")
+              help="Preset of the default DEM run (`ricedem simulate --fidelity`); '' for the scene's own default.")
 @click.option("--dem-timeout", type=float, default=240.0, show_default=True,
               help="Give up on the default DEM run after this many seconds.")
 @click.argument("extra_dem", nargs=-1, type=click.Path(path_type=Path), metavar="")

@@ -230,6 +230,13 @@ def scene_from_dict(raw: dict, path: Path | None = None, name: str = "<scene>",
     presets = data.pop("fidelity", {}) or {}
     if not isinstance(presets, dict):
         raise SceneError(f"{fname}: fidelity: must be a table of presets")
+    # `[fidelity] default = "NAME"`: the preset used when none is asked for
+    default = presets.pop("default", None)
+    if default is not None and (not isinstance(default, str) or default not in presets):
+        raise SceneError(f"{fname}: fidelity.default: must name one of the presets "
+                         f"{sorted(presets) or '(none defined)'}, got {default!r}")
+    if fidelity is None:
+        fidelity = default
     if fidelity is not None:
         if fidelity not in presets:
             raise SceneError(f"{fname}: --fidelity {fidelity!r}: scene defines "

@@ -119,7 +119,7 @@ def test_rpm_and_rolling_variants(tmp_path):
 
 
 def test_clumps_exported_as_equal_volume_spheres(tmp_path):
-    sc = load_scene("vertical-mill", overrides={"simulation.duration": "0.01"})
+    sc = load_scene("vertical-mill", overrides={"simulation.duration": "0.01"}, fidelity="paper")
     meta = export_scene(sc, tmp_path)
     deck = (tmp_path / "in.ricemill").read_text()
     from ricedem.particles import ellipsoid_template

@@ -10,7 +10,7 @@ from ricedem.scene import load_scene
 
 
 def test_table2_values_as_written():
-    d = load_scene("vertical-mill").data
+    d = load_scene("vertical-mill", fidelity="paper").data
     mats = {m["name"]: m for m in d["materials"]}
     rice, steel = mats["rice"], mats["steel"]
     assert (rice["density"], rice["G"], rice["nu"]) == (1550.0, 1.0e6, 0.25)
@@ -35,7 +35,7 @@ def test_table2_values_as_written():
 
 
 def test_parts_named_and_moving_as_specified():
-    sc = load_scene("vertical-mill", overrides={"factories.0.count": "10"})
+    sc = load_scene("vertical-mill", overrides={"factories.0.count": "10"}, fidelity="paper")
     sim = Simulation(sc, threads=1)
     parts = {wi.name: wi.part for wi in sim.walls}
     assert parts == {"shaft": "shaft", "screw": "screw", "ribs": "ribs", "screen": "screen",
@@ -58,7 +58,7 @@ def test_parts_named_and_moving_as_specified():
 
 
 def test_rpm_reaches_every_driven_wall():
-    sc = load_scene("vertical-mill")
+    sc = load_scene("vertical-mill", fidelity="paper")
     assert sc.set_rpm(700) == 3
     assert {w["name"]: w["motion"]["rpm"] for w in sc.data["walls"] if w["motion"]} == \
         {"shaft": 700, "screw": 700, "ribs": 700}

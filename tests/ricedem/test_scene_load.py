@@ -121,3 +121,17 @@ def test_particle_csv(tmp_path):
     (tmp_path / "start.csv").write_text("id,material,radius,x,y,z,vx,vy,vz\n0,rice,-1,0,0,0.01,0,0,0\n")
     with pytest.raises(SceneError, match="line 2: radius"):
         load_scene(write(tmp_path, text))
+
+
+def test_fidelity_default_preset(tmp_path):
+    from pathlib import Path
+
+    import ricedem.scene
+    base = load_scene("vertical-mill")
+    assert base.data["fidelity"] == "quick"          # [fidelity] default = "quick"
+    assert load_scene("vertical-mill", fidelity="paper").data["fidelity"] == "paper"
+    src = Path(ricedem.scene.__file__).parent / "builtin" / "vertical-mill.toml"
+    bad = tmp_path / "bad.toml"
+    bad.write_text(src.read_text().replace('default = "quick"', 'default = "nope"'))
+    with pytest.raises(SceneError, match="fidelity.default: must name one of the presets"):
+        load_scene(bad)

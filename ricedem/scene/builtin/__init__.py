@@ -1,0 +1,1 @@
+"""Built-in scene files (TOML), shipped as package data."""
