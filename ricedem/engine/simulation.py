@@ -348,27 +348,7 @@ class Simulation:
         return np.zeros((0, 3))
 
     def _load_mesh(self, w, scene, i):
-        what = f"{scene.fname}: walls[{i}]"
-        if "file" in w:
-            try:
-                m = TriMesh.from_stl(w["file"], name=w["name"])
-            except (OSError, ValueError) as exc:
-                raise SceneError(f"{what}.file: {exc}") from None
-        else:
-            fn = _load_callable(w["builder"], f"{what}.builder")
-            try:
-                m = fn(**w["params"])
-            except TypeError as exc:
-                raise SceneError(f"{what}.params: {exc}") from None
-            if not isinstance(m, TriMesh):
-                raise SceneError(f"{what}.builder: {w['builder']} returned {type(m).__name__}, not TriMesh")
-            m = m.welded()
-        if w.get("scale", 1.0) != 1.0:
-            m = m.scaled(w["scale"])
-        if m.n_faces == 0:
-            raise SceneError(f"{what}: mesh has no triangles")
-        m.name = w["name"]
-        return m
+        return load_wall_mesh(w, scene.fname, i)
 
     def _update_walls(self, t):
         """Place every wall at time t and set its surface velocity."""
@@ -987,3 +967,32 @@ def _qmul(a, b):
                      a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
                      a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
                      a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0])
+
+
+def load_wall_mesh(w: dict, fname: str, index: int) -> TriMesh:
+    """The mesh of a scene wall (``file`` or ``builder``), welded and scaled as the engine uses it.
+
+    Shared by the engine and ``ricedem export liggghts`` so both see the same
+    triangles; problems raise :class:`SceneError` naming the file and key.
+    """
+    what = f"{fname}: walls[{index}]"
+    if "file" in w:
+        try:
+            m = TriMesh.from_stl(w["file"], name=w["name"])
+        except (OSError, ValueError) as exc:
+            raise SceneError(f"{what}.file: {exc}") from None
+    else:
+        fn = _load_callable(w["builder"], f"{what}.builder")
+        try:
+            m = fn(**w["params"])
+        except (TypeError, ValueError) as exc:
+            raise SceneError(f"{what}.params: {exc}") from None
+        if not isinstance(m, TriMesh):
+            raise SceneError(f"{what}.builder: {w['builder']} returned {type(m).__name__}, not TriMesh")
+        m = m.welded()
+    if w.get("scale", 1.0) != 1.0:
+        m = m.scaled(w["scale"])
+    if m.n_faces == 0:
+        raise SceneError(f"{what}: mesh has no triangles")
+    m.name = w["name"]
+    return m

@@ -31,7 +31,6 @@ import json
 import math
 import shutil
 import types
-from importlib import import_module
 from pathlib import Path
 
 import numpy as np
@@ -104,33 +103,14 @@ def _g(x: float) -> str:
 
 # ------------------------------------------------------------------ geometry helpers
 def load_wall_mesh(w: dict, fname: str, index: int) -> TriMesh:
-    """The mesh of a scene wall exactly as the engine builds it (file or builder, welded, scaled)."""
-    what = f"{fname}: walls[{index}]"
-    if "file" in w:
-        try:
-            m = TriMesh.from_stl(w["file"], name=w["name"])
-        except (OSError, ValueError) as exc:
-            raise ExportError(f"{what}.file: {exc}") from None
-    else:
-        spec = w["builder"]
-        mod, _, fn = spec.partition(":")
-        try:
-            builder = getattr(import_module(mod), fn)
-        except (ImportError, AttributeError) as exc:
-            raise ExportError(f"{what}.builder: cannot load {spec!r}: {exc}") from None
-        try:
-            m = builder(**w["params"])
-        except (TypeError, ValueError) as exc:
-            raise ExportError(f"{what}.params: {exc}") from None
-        if not isinstance(m, TriMesh):
-            raise ExportError(f"{what}.builder: {spec} returned {type(m).__name__}, not TriMesh")
-        m = m.welded()
-    if w.get("scale", 1.0) != 1.0:
-        m = m.scaled(w["scale"])
-    if m.n_faces == 0:
-        raise ExportError(f"{what}: mesh has no triangles")
-    m.name = w["name"]
-    return m
+    """The mesh of a scene wall exactly as the engine builds it (one shared loader)."""
+    from ricedem.engine.simulation import load_wall_mesh as engine_mesh
+    from ricedem.scene import SceneError
+
+    try:
+        return engine_mesh(w, fname, index)
+    except SceneError as exc:
+        raise ExportError(str(exc)) from None
 
 
 def _axis_name(v, tol=1e-12):
