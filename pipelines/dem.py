@@ -315,9 +315,10 @@ def default_cache_root() -> Path:
 
 
 # The default run must let `ricemill validate` finish within 5 minutes on a
-# 2-core machine; only `smoke` (400 grains, 0.5 s) does.  Its rates are a
-# wiring check, said so in the report; `quick` and `paper` take 25 min to
-# hours (docs/mill.md) and are run with `ricedem sweep`, then passed as --dem.
+# 2-core machine, busy or not; only `smoke` (400 grains, 0.5 s) does.  Its
+# rates are a wiring check, said so in the report.  `quick` takes 3 min on an
+# idle machine (25 min on a busy one) plus compilation, `paper` much longer
+# (docs/mill.md); they are run with `ricedem sweep`, then passed as --dem.
 DEFAULT_FIDELITY = "smoke"
 FIDELITY_CAVEAT = {
     "smoke": "fidelity 'smoke' (400 grains, 0.5 s simulated): a check that the pipeline works, not a "
