@@ -128,10 +128,10 @@ def test_fidelity_default_preset(tmp_path):
 
     import ricedem.scene
     base = load_scene("vertical-mill")
-    assert base.data["fidelity"] == "quick"          # [fidelity] default = "quick"
+    assert base.data["fidelity"] == "paper"          # [fidelity] default = "paper"
     assert load_scene("vertical-mill", fidelity="paper").data["fidelity"] == "paper"
     src = Path(ricedem.scene.__file__).parent / "builtin" / "vertical-mill.toml"
     bad = tmp_path / "bad.toml"
-    bad.write_text(src.read_text().replace('default = "quick"', 'default = "nope"'))
+    bad.write_text(src.read_text().replace('default = "paper"', 'default = "nope"'))
     with pytest.raises(SceneError, match="fidelity.default: must name one of the presets"):
         load_scene(bad)
