@@ -90,13 +90,17 @@ def _col(cols, names):
 
 
 # ------------------------------------------------------------------ contact rows
+def _no_contacts() -> dict:
+    z = np.zeros(0)
+    return {"body_i": z.astype(np.int64), "body_j": z.astype(np.int64), "wall": z.astype(np.int64),
+            "point": np.zeros((0, 3)), "fn": z, "vt": z, "vn": z}
+
+
 def pair_contacts(arr, omega, radius):
     """Contact rows of dump.pair -> dict of ricedem ContactSample-like arrays.
     `omega` (n_id+1, 3) and `radius` (n_id+1,) are indexed by LIGGGHTS atom id."""
     if len(arr) == 0:
-        z = np.zeros(0)
-        return {"body_i": z.astype(np.int64), "body_j": z.astype(np.int64), "wall": z.astype(np.int64),
-                "point": np.zeros((0, 3)), "fn": z, "vt": z, "vn": z}
+        return _no_contacts()
     xi, xj = arr[:, 0:3], arr[:, 3:6]
     vi, vj = arr[:, 6:9], arr[:, 9:12]
     ii = arr[:, 12].astype(np.int64)
@@ -125,9 +129,7 @@ def wall_contacts(arr, omega, mesh_order, radius=None, contact_point="ricedem"):
     LIGGGHTS' point on the wall (the two differ by delta/2, a few micrometres, which decides
     whether a screen contact falls inside the screen polygon of the regions)."""
     if len(arr) == 0:
-        z = np.zeros(0)
-        return {"body_i": z.astype(np.int64), "body_j": z.astype(np.int64), "wall": z.astype(np.int64),
-                "point": np.zeros((0, 3)), "fn": z, "vt": z, "vn": z}
+        return _no_contacts()
     c, xi = arr[:, 0:3], arr[:, 3:6]
     vw, vi = arr[:, 6:9], arr[:, 9:12]
     mesh = arr[:, 12].astype(np.int64)
