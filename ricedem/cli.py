@@ -1,6 +1,7 @@
 """`ricedem` command line: thin click wrappers around plain functions.
 
-Commands: `simulate` (ricedem.run.simulate_scene), `verify` (ricedem.verify.run_all).
+Commands: `simulate` (ricedem.run.simulate_scene), `verify` (ricedem.verify.run_all),
+`save-state` (ricedem.engine.state_file.state_from_run).
 Exit codes: 0 ok, 2 bad scene/usage (one line, no traceback), 3 verification failed,
 4 the run became unstable (last good state written).
 Other command modules register themselves below (see `_register_extra`).
@@ -89,6 +90,30 @@ def verify(as_json, cases):
                        f"{r.error:>9.2e}  {r.tol:>8.1e}  {'ok' if r.ok else 'FAIL'}")
         click.echo(f"{sum(r.ok for r in rows)}/{len(rows)} within tolerance")
     sys.exit(0 if ok else 3)
+
+
+@main.command("save-state")
+@click.argument("run_dir", type=click.Path(file_okay=False))
+@click.option("--out", "out", required=True, help="state file to write (.npz)")
+def save_state(run_dir, out):
+    """Save the bodies of RUN_DIR's last checkpoint as a state file.
+
+    A scene starts from it with `simulation.initial_state = "FILE"` (a warm start: no fill,
+    no settling). The file holds positions, orientations, velocities and the rotor angle.
+    """
+    from .engine.state_file import StateFileError, read_state, state_from_run
+    if not out.endswith(".npz"):
+        _fail(f"--out {out}: the state file must end in .npz")
+    try:
+        p = state_from_run(run_dir, out)
+        m = read_state(p)["meta"]
+    except StateFileError as exc:
+        _fail(str(exc), 2)
+    except OSError as exc:
+        _fail(f"{exc.filename or out}: {exc.strerror}", 2)
+    import os
+    click.echo(f"ricedem: state of {m['n_bodies']} bodies at t = {m['t']:.6g} s "
+               f"(rpm {m['rpm']}) written to {p} ({os.path.getsize(p) / 1e3:.0f} kB)", err=True)
 
 
 def _register_extra():

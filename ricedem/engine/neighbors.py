@@ -59,12 +59,19 @@ def gather_sorted(order, spos, srad, sbody, ps, rs, bs):
 
 
 @njit(parallel=True, cache=True)
-def scan_pairs(fill, ps, rs, bs, order, cell, cstart, nx, ny, nz, skin, counts, pstart, pi, pj):
+def scan_pairs(fill, ps, rs, bs, order, cell, cstart, nx, ny, nz, skin, counts, pstart, pi, pj, buf):
     """Half-shell cell search: every pair of spheres of different bodies with a gap below the
     skin is found once, by the sphere that comes first in cell order, and stored in that
     sphere's row (so pi[k] is not always < pj[k]). fill=False counts per sphere, fill=True writes
-    the pairs at pstart[i]. Rows are in a fixed order for a given configuration."""
+    the pairs at pstart[i]. Rows are in a fixed order for a given configuration.
+
+    One-pass use: with fill=False and a scratch `buf` of shape (S, W) (int32; (0, W) for none),
+    the first W partners of sphere i also go to buf[i, :W] (counts[i] is the full count);
+    `compact_rows` then builds the CSR lists, and only if a row is longer than W is the
+    fill=True pass needed."""
     n = order.shape[0]
+    use_buf = (not fill) and buf.shape[0] > 0
+    W = buf.shape[1]
     for q in prange(n):
         i = order[q]
         c = cell[i]
@@ -108,9 +115,33 @@ def scan_pairs(fill, ps, rs, bs, order, cell, cstart, nx, ny, nz, skin, counts, 
                             pi[k] = i
                             pj[k] = order[q2]
                             k += 1
+                        elif use_buf and m < W:
+                            buf[i, m] = order[q2]
                         m += 1
         if not fill:
             counts[i] = m
+
+
+@njit(parallel=True, cache=True)
+def compact_rows(buf, counts, start, rows, cols):
+    """CSR lists from fixed-width scratch rows (every counts[i] <= buf.shape[1])."""
+    S = counts.shape[0]
+    for i in prange(S):
+        k = start[i]
+        for m in range(counts[i]):
+            rows[k + m] = i
+            cols[k + m] = buf[i, m]
+
+
+@njit(parallel=True, cache=True)
+def compact_rows2(buf_a, buf_b, counts, start, out_a, out_b):
+    """Two parallel CSR columns (wall, element) from fixed-width scratch rows."""
+    S = counts.shape[0]
+    for i in prange(S):
+        k = start[i]
+        for m in range(counts[i]):
+            out_a[k + m] = buf_a[i, m]
+            out_b[k + m] = buf_b[i, m]
 
 
 @njit(cache=True)
@@ -161,37 +192,60 @@ def transfer_pairs(old_pstart, old_pj, old_hist, pstart, pj, hist, reset):
 
 
 @njit(cache=True)
-def bin_triangles(tri_v, lo, inv_h, nx, ny, nz, margin):
-    """Cell -> triangle lists; each triangle goes to every cell its AABB (+margin) touches."""
-    T = tri_v.shape[0]
+def bin_triangles(tri_v, tids, lo, inv_h, nx, ny, nz, margin):
+    """Cell -> triangle lists for the triangles `tids`; each goes to every cell its AABB
+    (+margin) touches."""
+    T = tids.shape[0]
     C = nx * ny * nz
     count = np.zeros(C + 1, np.int64)
     rng = np.empty((T, 6), np.int64)
-    for t in range(T):
+    for q in range(T):
+        t = tids[q]
         for d in range(3):
             mn = min(tri_v[t, 0, d], tri_v[t, 1, d], tri_v[t, 2, d]) - margin
             mx = max(tri_v[t, 0, d], tri_v[t, 1, d], tri_v[t, 2, d]) + margin
             n = nx if d == 0 else (ny if d == 1 else nz)
             a = int(math.floor((mn - lo[d]) * inv_h))
             b = int(math.floor((mx - lo[d]) * inv_h))
-            rng[t, 2 * d] = min(max(a, 0), n - 1)
-            rng[t, 2 * d + 1] = min(max(b, 0), n - 1)
-        for iz in range(rng[t, 4], rng[t, 5] + 1):
-            for iy in range(rng[t, 2], rng[t, 3] + 1):
-                for ix in range(rng[t, 0], rng[t, 1] + 1):
+            rng[q, 2 * d] = min(max(a, 0), n - 1)
+            rng[q, 2 * d + 1] = min(max(b, 0), n - 1)
+        for iz in range(rng[q, 4], rng[q, 5] + 1):
+            for iy in range(rng[q, 2], rng[q, 3] + 1):
+                for ix in range(rng[q, 0], rng[q, 1] + 1):
                     count[(iz * ny + iy) * nx + ix + 1] += 1
     for c in range(C):
         count[c + 1] += count[c]
     fill = count[:C].copy()
     lst = np.empty(count[C], np.int64)
-    for t in range(T):
-        for iz in range(rng[t, 4], rng[t, 5] + 1):
-            for iy in range(rng[t, 2], rng[t, 3] + 1):
-                for ix in range(rng[t, 0], rng[t, 1] + 1):
+    for q in range(T):
+        t = tids[q]
+        for iz in range(rng[q, 4], rng[q, 5] + 1):
+            for iy in range(rng[q, 2], rng[q, 3] + 1):
+                for ix in range(rng[q, 0], rng[q, 1] + 1):
                     c = (iz * ny + iy) * nx + ix
                     lst[fill[c]] = t
                     fill[c] += 1
     return count, lst
+
+
+@njit(parallel=True, cache=True)
+def merge_bins(a_start, a_lst, b_start, b_lst):
+    """Cell lists of two triangle sets in one (per cell: a's triangles, then b's)."""
+    C = a_start.shape[0] - 1
+    start = np.empty(C + 1, np.int64)
+    start[0] = 0
+    for c in range(C):
+        start[c + 1] = start[c] + (a_start[c + 1] - a_start[c]) + (b_start[c + 1] - b_start[c])
+    lst = np.empty(start[C], np.int64)
+    for c in prange(C):
+        k = start[c]
+        for q in range(a_start[c], a_start[c + 1]):
+            lst[k] = a_lst[q]
+            k += 1
+        for q in range(b_start[c], b_start[c + 1]):
+            lst[k] = b_lst[q]
+            k += 1
+    return start, lst
 
 
 @njit(inline="always", cache=True)
@@ -290,9 +344,13 @@ def _near_analytic(px, py, pz, r, skin, wt, geo):
 
 @njit(parallel=True, cache=True)
 def wall_candidates(fill, spos, srad, cell, wall_type, wall_geo, analytic_walls, tcstart, tclist,
-                    tri_v, skin, wstart, wc_wall, wc_elem, counts, tri_wall):
-    """fill=False: count candidates per sphere into `counts`; fill=True: write the lists."""
+                    tri_v, skin, wstart, wc_wall, wc_elem, counts, tri_wall, buf_w, buf_e):
+    """fill=False: count candidates per sphere into `counts`; fill=True: write the lists.
+    One-pass use as `scan_pairs`: fill=False with (S, W) scratch `buf_w`/`buf_e` also keeps
+    the first W candidates of each sphere ((0, W) arrays: no scratch)."""
     S = spos.shape[0]
+    use_buf = (not fill) and buf_w.shape[0] > 0
+    W = buf_w.shape[1]
     for s in prange(S):
         c = cell[s]
         n = 0
@@ -311,6 +369,9 @@ def wall_candidates(fill, spos, srad, cell, wall_type, wall_geo, analytic_walls,
                         wc_wall[k] = w
                         wc_elem[k] = 0
                         k += 1
+                    elif use_buf and n < W:
+                        buf_w[s, n] = w
+                        buf_e[s, n] = 0
                     n += 1
             cut = r + skin
             for q in range(tcstart[c], tcstart[c + 1]):
@@ -320,6 +381,9 @@ def wall_candidates(fill, spos, srad, cell, wall_type, wall_geo, analytic_walls,
                         wc_wall[k] = tri_wall[t]
                         wc_elem[k] = t
                         k += 1
+                    elif use_buf and n < W:
+                        buf_w[s, n] = tri_wall[t]
+                        buf_e[s, n] = t
                     n += 1
         if not fill:
             counts[s] = n

@@ -127,6 +127,8 @@ class Simulation:
         self.wall_clock = 0.0
         self.n_rebuilds = 0
         self._force_rebuild = True
+        self._pair_width = 16      # one-pass neighbour scan: scratch row widths (grow on overflow)
+        self._wall_width = 8
 
         # materials / pair table
         self.materials = [m["name"] for m in d["materials"]]
@@ -155,7 +157,19 @@ class Simulation:
         self._alloc_lists()
         self.rng = np.random.default_rng(sim["seed"])
         self._fac_inserted = [0] * len(d["factories"])
-        self._insert_due(initial=True)
+        self.initial_state_meta = None
+        if sim.get("initial_state"):
+            # warm start: every body placed from a saved state; factories count as done
+            from .state_file import StateFileError, apply_state
+            try:
+                self.initial_state_meta = apply_state(self, sim["initial_state"])
+            except StateFileError as exc:
+                raise SceneError(f"{scene.fname}: simulation.initial_state: {exc}") from None
+            self._fac_inserted = [f["count"] for f in d["factories"]]
+            self._update_walls(0.0)
+            self._wall_state_ref[:] = self._wall_state
+        else:
+            self._insert_due(initial=True)
         # small systems run faster on one thread (thread wake-up costs more than the work)
         self.threads = self._threads_req or (1 if self.S < 4000 else numba.config.NUMBA_NUM_THREADS)
         self.state = State(self)
@@ -334,10 +348,19 @@ class Simulation:
         self.tri_n0 = np.ascontiguousarray(n0 / ln[:, None])
         self.tri_n = self.tri_n0.copy()
         self._mesh_placed = False
+        moving = np.array([bool(w["motion"]) for w in walls] + [False], bool)
+        tw = self.tri_wall if ntri else np.zeros(0, np.int64)
+        self._tri_moving = np.nonzero(moving[tw])[0].astype(np.int64)
+        self._tri_static = np.nonzero(~moving[tw])[0].astype(np.int64)
+        self._static_bins = None
+        self._moving_idx = [i for i, w in enumerate(walls) if w["motion"]]
         self.tri_wear = np.zeros(ntri)
         self.has_mesh = ntri > 0
         self.analytic_walls = np.array([i for i in range(self.W) if self.wall_type[i] != 2], np.int64)
         self._moving_walls = any(w["motion"] for w in walls)
+        # angle of each rotating wall at its motion start (rad); a warm start sets it so that the
+        # rotor stays where the saved state had it relative to the grains
+        self.wall_phase = np.zeros(max(W, 1))
         self._wall_state_ref = np.zeros((W, 4))   # angle, offset xyz at last list build
         self._update_walls(0.0)
         self._wall_state_ref[:] = self._wall_state
@@ -350,13 +373,17 @@ class Simulation:
     def _load_mesh(self, w, scene, i):
         return load_wall_mesh(w, scene.fname, i)
 
-    def _update_walls(self, t):
-        """Place every wall at time t and set its surface velocity."""
+    def _update_walls(self, t, only_moving=False):
+        """Place every wall at time t and set its surface velocity (`only_moving`: the walls
+        with a motion only; the others stay where the last full update put them)."""
         d = self.scene.data["walls"]
         W = max(self.W, 1)
-        self._wall_state = np.zeros((W, 4))
+        if getattr(self, "_wall_state", None) is None or self._wall_state.shape != (W, 4) or not only_moving:
+            self._wall_state = np.zeros((W, 4))
         for i, w in enumerate(d):
             mot = w["motion"]
+            if only_moving and not mot:
+                continue
             g0 = self.wall_geo0[i]
             g = self.wall_geo[i]
             g[:] = g0
@@ -368,7 +395,7 @@ class Simulation:
                 tau = max(0.0, t - mot["start"])
                 if mot["type"] == "rotate":
                     om = mot["rpm"] * 2 * math.pi / 60.0
-                    ang = om * tau
+                    ang = om * tau + self.wall_phase[i]
                     self._wall_state[i, 0] = ang
                     if t >= mot["start"]:
                         self.wall_om[i] = om * np.asarray(mot["axis"])
@@ -399,7 +426,7 @@ class Simulation:
         """Largest displacement of any wall point since the last list build."""
         m = 0.0
         diag = float(np.linalg.norm(self.hi - self.lo)) if hasattr(self, "hi") else 1.0
-        for i in range(self.W):
+        for i in self._moving_idx:          # static walls do not move between updates
             if self.wall_type[i] == 2:
                 da = abs(self._wall_state[i, 0] - self._wall_state_ref[i, 0])
                 dm = 2.0 * self.wall_rmax[i] * math.sin(min(da, math.pi) / 2.0)
@@ -493,27 +520,38 @@ class Simulation:
         self._alloc_pair_out(0)
         self._alloc_wall_out(0)
 
+    def _pooled(self, name, n, tail=(), dtype=np.float64):
+        """A length-n view of a reusable buffer (grown by 25 % when too small). The per-contact
+        outputs are rewritten by the force kernels before anything reads them, so they need no
+        zeroing; reusing them saves the allocation and page faults at every list rebuild."""
+        pool = self.__dict__.setdefault("_pool", {})
+        a = pool.get(name)
+        if a is None or a.shape[0] < n:
+            a = np.zeros((int(n * 1.25) + 16,) + tuple(tail), dtype)
+            pool[name] = a
+        return a[:n]
+
     def _alloc_pair_out(self, P):
-        self.pf = np.zeros((P, 3))
-        self.pti = np.zeros((P, 3))
-        self.ptj = np.zeros((P, 3))
-        self.povl = np.zeros(P)
+        self.pf = self._pooled("pf", P, (3,))
+        self.pti = self._pooled("pti", P, (3,))
+        self.ptj = self._pooled("ptj", P, (3,))
+        self.povl = self._pooled("povl", P)
         n = P if self.f_wear else 0
-        self.pfn = np.zeros(n)
-        self.pvt = np.zeros(n)
-        self.pvn = np.zeros(n)
+        self.pfn = self._pooled("pfn", n)
+        self.pvt = self._pooled("pvt", n)
+        self.pvn = self._pooled("pvn", n)
 
     def _alloc_wall_out(self, E):
-        self.e_d = np.zeros(E)
-        self.e_cp = np.zeros((E, 3))
-        self.e_feat = np.zeros(E, np.int64)
-        self.wact = np.zeros(E, np.int8)
+        self.e_d = self._pooled("e_d", E)
+        self.e_cp = self._pooled("e_cp", E, (3,))
+        self.e_feat = self._pooled("e_feat", E, (), np.int64)
+        self.wact = self._pooled("wact", E, (), np.int8)
         n = E if self.f_wear else 0
-        self.wfn = np.zeros(n)
-        self.wvt = np.zeros(n)
-        self.wvn = np.zeros(n)
-        self.wcp = np.zeros((n, 3))
-        self.wnrm = np.zeros((n, 3))
+        self.wfn = self._pooled("wfn", n)
+        self.wvt = self._pooled("wvt", n)
+        self.wvn = self._pooled("wvn", n)
+        self.wcp = self._pooled("wcp", n, (3,))
+        self.wnrm = self._pooled("wnrm", n, (3,))
 
     # ------------------------------------------------------------------ lists
     def _rebuild(self):
@@ -528,15 +566,24 @@ class Simulation:
         bs = np.empty(no, np.int64)
         NB.gather_sorted(order, self.spos, self.srad, self.sbody, ps, rs, bs)
         dummy = np.zeros(0, np.int64)
+        nobuf = np.zeros((0, 1), np.int32)
+        # one pass into fixed-width scratch rows; the second (fill) pass only when a row overflowed
+        buf = np.empty((S, self._pair_width), np.int32)
         NB.scan_pairs(False, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
-                      dummy, dummy, dummy)
+                      dummy, dummy, dummy, buf)
         pstart = np.zeros(S + 1, np.int64)
         np.cumsum(counts, out=pstart[1:])
         P = int(pstart[-1])
         pi = np.empty(P, np.int64)
         pj = np.empty(P, np.int64)
-        NB.scan_pairs(True, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
-                      pstart, pi, pj)
+        cmax = int(counts.max()) if S else 0
+        if cmax <= self._pair_width:
+            NB.compact_rows(buf, counts, pstart, pi, pj)
+        else:
+            NB.scan_pairs(True, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
+                          pstart, pi, pj, nobuf)
+        self._pair_width = _scratch_width(cmax, self._pair_width)
+        del buf
         tstart, tlist = NB.transpose(pj, S)
         hist = np.empty((P, 3))
         NB.transfer_pairs(self.pstart, self.pj, self.phist, pstart, pj, hist, self._reset)
@@ -546,24 +593,42 @@ class Simulation:
         # walls
         if self.W:
             if self.T:
-                tcstart, tclist = NB.bin_triangles(self.tri_v, self.lo, self.inv_h, nx, ny, nz,
-                                                   self.rmax + self.skin)
+                # static meshes are binned once; moving ones at every rebuild
+                mg = self.rmax + self.skin
+                if self._static_bins is None:
+                    self._static_bins = NB.bin_triangles(self.tri_v, self._tri_static, self.lo,
+                                                         self.inv_h, nx, ny, nz, mg)
+                if len(self._tri_moving):
+                    mb = NB.bin_triangles(self.tri_v, self._tri_moving, self.lo, self.inv_h,
+                                          nx, ny, nz, mg)
+                    tcstart, tclist = NB.merge_bins(self._static_bins[0], self._static_bins[1], mb[0], mb[1])
+                else:
+                    tcstart, tclist = self._static_bins
             else:
                 tcstart = np.zeros(nx * ny * nz + 1, np.int64)
                 tclist = np.zeros(0, np.int64)
             wc = np.zeros(S, np.int64)
             dummy_i = np.zeros(0, np.int64)
+            bw = np.empty((S, self._wall_width), np.int64)
+            be = np.empty((S, self._wall_width), np.int64)
             NB.wall_candidates(False, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
                                self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
-                               self.wstart, dummy_i, dummy_i, wc, self.tri_wall)
+                               self.wstart, dummy_i, dummy_i, wc, self.tri_wall, bw, be)
             wstart = np.zeros(S + 1, np.int64)
             np.cumsum(wc, out=wstart[1:])
             E = int(wstart[-1])
             wc_wall = np.empty(E, np.int64)
             wc_elem = np.empty(E, np.int64)
-            NB.wall_candidates(True, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
-                               self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
-                               wstart, wc_wall, wc_elem, wc, self.tri_wall)
+            wmax = int(wc.max()) if S else 0
+            if wmax <= self._wall_width:
+                NB.compact_rows2(bw, be, wc, wstart, wc_wall, wc_elem)
+            else:
+                nb = np.zeros((0, 1), np.int64)
+                NB.wall_candidates(True, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
+                                   self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
+                                   wstart, wc_wall, wc_elem, wc, self.tri_wall, nb, nb)
+            self._wall_width = _scratch_width(wmax, self._wall_width)
+            del bw, be
             whist = np.empty((E, 3))
             wside = np.empty(E, np.int64)
             NB.transfer_walls(self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
@@ -689,7 +754,7 @@ class Simulation:
                      self.g, dt)
         tn = self.t + dt
         if self._moving_walls:
-            self._update_walls(tn)
+            self._update_walls(tn, only_moving=self._mesh_placed)
         if self._need_rebuild():
             self._rebuild()
         self._forces()
@@ -866,6 +931,7 @@ class Simulation:
         d["wall_state_ref"] = self._wall_state_ref.copy()
         d["wall_geo_ref"] = self._wall_geo_ref.copy()
         d["force_rebuild"] = self._force_rebuild
+        d["wall_phase"] = self.wall_phase.copy()
         return d
 
     def restore(self, d):
@@ -897,6 +963,8 @@ class Simulation:
         self._wall_state_ref = np.array(d["wall_state_ref"])
         self._wall_geo_ref = np.array(d["wall_geo_ref"])
         self._force_rebuild = bool(d["force_rebuild"])
+        if "wall_phase" in d:
+            self.wall_phase = np.array(d["wall_phase"], float)
         P = len(self.pi)
         povl, wact = self.povl, self.wact
         self._alloc_pair_out(P)
@@ -933,6 +1001,14 @@ class Simulation:
                 "effects": self.effects, "rayleigh_time_s": self.t_rayleigh,
                 "dt_over_rayleigh": self.dt / self.t_rayleigh, "neighbour_rebuilds": self.n_rebuilds,
                 "n_contacts": self.n_contacts(), "threads": self.threads}
+
+
+def _scratch_width(seen: int, width: int) -> int:
+    """Width of the one-pass scratch rows for the next rebuild: grows (to 1.5 x the longest row
+    seen) after an overflow, never shrinks below 8; memory S x width x 4-8 bytes, transient."""
+    if seen > width:
+        return int(max(8, math.ceil(1.5 * seen)))
+    return width
 
 
 def _quat_to_mat(q):

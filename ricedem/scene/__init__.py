@@ -264,7 +264,7 @@ def _flatten(d, prefix=""):
 
 _SIM_KEYS = {"dt", "duration", "gravity", "effects", "domain", "skin", "dt_max_fraction",
              "force_dt", "seed", "max_overlap_fraction", "on_leave", "normal_attraction",
-             "checkpoint_every", "description"}
+             "checkpoint_every", "description", "initial_state"}
 _TOP_KEYS = {"simulation", "materials", "interactions", "templates", "particles", "factories",
              "walls", "observers", "output", "mill", "regions", "description", "name"}
 
@@ -311,6 +311,16 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
     sim["normal_attraction"] = _bool(ctx, sim_in, "normal_attraction", "simulation", True)
     sim["checkpoint_every"] = _num(ctx, sim_in, "checkpoint_every", "simulation", default=0.0, lo=0)
     sim["description"] = sim_in.get("description", "")
+    # a saved body state (`ricedem save-state`) to start from instead of the factories' fill;
+    # relative to the scene file. Checked against the scene when the simulation is built.
+    ist = _str(ctx, sim_in, "initial_state", "simulation", default=None)
+    if ist is not None:
+        ip = ((path.parent if path else Path.cwd()) / ist).resolve()
+        if not ip.is_file():
+            ctx.err("simulation.initial_state", f"{ip}: file not found (write one with "
+                    "`ricedem save-state RUN_DIR --out FILE`, or remove the key)")
+        ist = str(ip)
+    sim["initial_state"] = ist
 
     # materials
     mats = []
