@@ -64,7 +64,7 @@ def test_rpm_reaches_every_driven_wall():
         {"shaft": 700, "screw": 700, "ribs": 700}
 
 
-@pytest.mark.parametrize("preset", ["paper", "fast-dt", "small-hopper", "quick", "smoke"])
+@pytest.mark.parametrize("preset", ["paper", "fast-dt", "small-hopper", "quick", "warm", "warm-fast", "smoke"])
 def test_presets_load_and_keep_the_mill(preset):
     d = load_scene("vertical-mill", fidelity=preset).data
     assert d["fidelity"] == preset
@@ -73,3 +73,27 @@ def test_presets_load_and_keep_the_mill(preset):
     # every preset keeps Table 2's materials and the 5-sphere grain
     assert d["templates"][0]["n_spheres"] == 5
     assert {m["name"]: m["density"] for m in d["materials"]} == {"rice": 1550.0, "steel": 7800.0}
+
+
+@pytest.mark.parametrize("rpm", [1400.0, 700.0])
+def test_shipped_steady_state_fits_the_scene(rpm):
+    """The `warm` presets start from the shipped state of a `paper` run: every grain must sit
+    where the rotor (at its saved angle, whatever the rpm) leaves room for it, and the chamber
+    must hold the steady charge, not an empty or overfilled one."""
+    sc = load_scene("vertical-mill", fidelity="warm-fast")
+    sc.set_rpm(rpm)
+    sim = Simulation(sc, threads=1)
+    meta = sim.initial_state_meta
+    assert meta["n_bodies"] == 6000 and meta["rpm"] == 1400.0 and meta["fidelity"] == "paper"
+    assert sim.n_active == 6000 and sim.t == 0.0
+    sim._rebuild()
+    sim._forces()
+    # Table 2's soft rice overlaps deeply in the bed (up to ~0.7 x the end-sphere radius in the
+    # paper run itself), but a rotor at the wrong angle would put ribs through grains (> 1)
+    assert 0.05 < sim.sovl.max() < sim.max_overlap
+    ang = {w.name: sim.wall_phase[w.index] for w in sim.walls if w.name in ("shaft", "screw", "ribs")}
+    assert len(set(ang.values())) == 1
+    assert ang["ribs"] == pytest.approx(1400 * 2 * math.pi / 60 * (meta["t"] - 0.6), rel=1e-9)
+    r = np.hypot(sim.bpos[:, 0], sim.bpos[:, 1])
+    in_chamber = ((r < 0.0193) & (sim.bpos[:, 2] > 0.05) & (sim.bpos[:, 2] < 0.13)).sum()
+    assert 1200 < in_chamber < 1700      # the paper run's steady charge: ~1440 grains
