@@ -31,7 +31,7 @@ from pathlib import Path
 
 from ricedem.mill.sweep import read_summary, run_one
 
-PRESETS = ["quick", "small-hopper", "fast-dt", "paper"]
+PRESETS = ["warm-fast", "quick", "warm", "small-hopper", "fast-dt", "paper"]
 
 
 def sampling_table(run_dir: Path, n_blocks: int = 10, ks=(1, 2, 4, 8, 16)) -> list[dict]:

@@ -316,13 +316,15 @@ def default_cache_root() -> Path:
 
 # The default run must let `ricemill validate` finish within 5 minutes on a
 # 2-core machine, busy or not; only `smoke` (400 grains, 0.5 s) does.  Its
-# rates are a wiring check, said so in the report.  `quick` takes 3 min on an
-# idle machine (25 min on a busy one) plus compilation, `paper` much longer
-# (docs/mill.md); they are run with `ricedem sweep`, then passed as --dem.
+# rates are a wiring check, said so in the report.  `warm-fast` (within 3 % of
+# `paper`) takes 3 min on an idle machine, first-run compilation included, and
+# several times that on a busy one; `paper` 30 min (docs/mill.md).  For numbers
+# run those with `ricedem sweep` and pass the folder as --dem, or give
+# `ricemill validate --fidelity warm-fast`.
 DEFAULT_FIDELITY = "smoke"
 FIDELITY_CAVEAT = {
     "smoke": "fidelity 'smoke' (400 grains, 0.5 s simulated): a check that the pipeline works, not a "
-             "prediction; for numbers run `ricedem sweep --rpm 700 1050 1400 --fidelity quick` and pass it as --dem",
+             "prediction; for numbers run `ricedem sweep --rpm 700 1050 1400 --fidelity warm-fast` and pass it as --dem",
 }
 
 

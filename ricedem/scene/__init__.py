@@ -313,9 +313,13 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
     sim["description"] = sim_in.get("description", "")
     # a saved body state (`ricedem save-state`) to start from instead of the factories' fill;
     # relative to the scene file. Checked against the scene when the simulation is built.
+    # relative names not found next to the scene are looked up among the built-in scenes' files,
+    # so a copy of a built-in scene keeps working in the user's folder.
     ist = _str(ctx, sim_in, "initial_state", "simulation", default=None)
     if ist is not None:
         ip = ((path.parent if path else Path.cwd()) / ist).resolve()
+        if not ip.is_file() and not Path(ist).is_absolute() and (BUILTIN_DIR / ist).is_file():
+            ip = (BUILTIN_DIR / ist).resolve()
         if not ip.is_file():
             ctx.err("simulation.initial_state", f"{ip}: file not found (write one with "
                     "`ricedem save-state RUN_DIR --out FILE`, or remove the key)")

@@ -185,3 +185,35 @@ def test_history_survives_neighbour_rebuilds():
     assert np.abs(np.abs(a.phist).sum() - np.abs(b.phist).sum()) < 1e-9 * max(np.abs(a.phist).sum(), 1e-30)
     assert np.allclose(a.bpos, b.bpos, rtol=0, atol=1e-12)
     assert np.allclose(a.bomega, b.bomega, rtol=1e-9, atol=1e-9)
+
+
+def test_triangle_bins_match_brute_force():
+    """Cell lists of triangles (parallel over z-layers) against a plain Python binning, and
+    static + moving bins merged per cell as the engine does."""
+    from ricedem.engine import neighbors as NB
+    rng = np.random.default_rng(3)
+    T = 600
+    tv = rng.uniform(0, 0.04, (T, 1, 3)) + rng.uniform(-0.003, 0.003, (T, 3, 3))
+    lo, inv_h, n, mg = np.zeros(3), 1 / 0.0026, (16, 15, 17), 0.0015
+
+    def brute(tids):
+        nx, ny, nz = n
+        lists = [[] for _ in range(nx * ny * nz)]
+        for t in tids:
+            a = np.clip(np.floor((tv[t].min(0) - mg - lo) * inv_h).astype(int), 0, np.array(n) - 1)
+            b = np.clip(np.floor((tv[t].max(0) + mg - lo) * inv_h).astype(int), 0, np.array(n) - 1)
+            for iz in range(a[2], b[2] + 1):
+                for iy in range(a[1], b[1] + 1):
+                    for ix in range(a[0], b[0] + 1):
+                        lists[(iz * ny + iy) * nx + ix].append(t)
+        return lists
+
+    ids_a = np.arange(0, T, 3, dtype=np.int64)
+    ids_b = np.setdiff1d(np.arange(T), ids_a).astype(np.int64)
+    A = NB.bin_triangles(tv, ids_a, lo, inv_h, *n, mg)
+    B = NB.bin_triangles(tv, ids_b, lo, inv_h, *n, mg)
+    M = NB.merge_bins(A[0], A[1], B[0], B[1])
+    la, lb = brute(ids_a), brute(ids_b)
+    for c in range(len(la)):
+        assert A[1][A[0][c]:A[0][c + 1]].tolist() == la[c]
+        assert M[1][M[0][c]:M[0][c + 1]].tolist() == la[c] + lb[c]

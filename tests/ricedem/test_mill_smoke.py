@@ -28,7 +28,7 @@ SMOKE = {
 
 
 def _scene(**extra):
-    return load_scene("vertical-mill", overrides={**SMOKE, **extra})
+    return load_scene("vertical-mill", overrides={**SMOKE, **extra}, fidelity="paper")
 
 
 def _run(out, duration, resume=False, ck=0.0):

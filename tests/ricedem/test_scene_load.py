@@ -128,10 +128,16 @@ def test_fidelity_default_preset(tmp_path):
 
     import ricedem.scene
     base = load_scene("vertical-mill")
-    assert base.data["fidelity"] == "paper"          # [fidelity] default = "paper"
+    assert base.data["fidelity"] == "warm-fast"      # [fidelity] default = "warm-fast"
     assert load_scene("vertical-mill", fidelity="paper").data["fidelity"] == "paper"
     src = Path(ricedem.scene.__file__).parent / "builtin" / "vertical-mill.toml"
     bad = tmp_path / "bad.toml"
-    bad.write_text(src.read_text().replace('default = "paper"', 'default = "nope"'))
+    bad.write_text(src.read_text().replace('default = "warm-fast"', 'default = "nope"'))
     with pytest.raises(SceneError, match="fidelity.default: must name one of the presets"):
         load_scene(bad)
+    # a copy of the built-in scene in the user's folder still finds the shipped state file
+    copy = tmp_path / "my-mill.toml"
+    copy.write_text(src.read_text())
+    sc = load_scene(copy)
+    assert sc.data["fidelity"] == "warm-fast"
+    assert Path(sc.data["simulation"]["initial_state"]) == (src.parent / "vertical-mill-steady-1400.npz").resolve()
