@@ -187,14 +187,18 @@ class MillObserver:
             self.save_state(sim)
 
     def steady_state(self) -> dict:
-        """Detect the steady state from the mean speed after the shaft start."""
+        """Detect the steady state from the mean speed and the chamber hold-up after the shaft start."""
         ts = [r for r in self.timeseries if r["t"] >= self.shaft_start]
         if len(ts) < 4:
             raise ValueError(f"mill observer: the run ended before the shaft had turned long enough "
                              f"(shaft start {self.shaft_start} s); raise simulation.duration")
         t = np.array([r["t"] for r in ts])
         v = np.array([r["mean_speed_m_s"] for r in ts])
-        tss = detect_steady_state(t, v, window=float(self.p["steady_window"]),
+        series = [v]
+        if all("n_in_chamber" in r for r in ts):
+            # the chamber's hold-up must have settled too (stats/steady.py says why)
+            series.append(np.array([r["n_in_chamber"] for r in ts], float))
+        tss = detect_steady_state(t, np.array(series), window=float(self.p["steady_window"]),
                                   rel_tol=float(self.p["steady_rel_tol"]), t_min=self.shaft_start)
         reached = tss is not None
         if not reached:

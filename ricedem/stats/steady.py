@@ -7,6 +7,13 @@ window ``[t_s, t_s + 2*window]``, (a) the means of the two halves differ by
 less than ``rel_tol`` of their mean, and (b) the least-squares drift over the
 window is less than ``rel_tol`` of the mean.  The earliest such ``t_s`` at or
 after ``t_min`` is returned.
+
+Several series may be given (rows of a 2-D ``v``); all of them must be flat.
+The mill observer tests the mean speed and the chamber's hold-up (grains in
+the 8 regions): a run started from another speed's steady state (the warm
+presets at 700 rpm) drops its mean speed in 0.05 s and then refills the
+chamber for 0.5 s, and the speed alone looked flat across that refill
+(the early drop offset the later rise in both criteria).
 """
 from __future__ import annotations
 
@@ -41,7 +48,8 @@ def detect_steady_state(t, v, window: float, rel_tol: float = 0.05, t_min: float
     """
     t = np.asarray(t, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    if t.shape != v.shape:
+    vs = v if v.ndim == 2 else v[None, :]
+    if vs.ndim != 2 or t.ndim != 1 or vs.shape[1] != t.shape[0]:
         raise ValueError(f"detect_steady_state: t {t.shape} and v {v.shape} differ")
     if not window > 0:
         raise ValueError(f"detect_steady_state: window must be > 0, got {window}")
@@ -51,6 +59,6 @@ def detect_steady_state(t, v, window: float, rel_tol: float = 0.05, t_min: float
         if t_end > t[-1] + 1e-12:
             return None
         j = np.searchsorted(t, t_end, side="right")
-        if is_steady(t[i:j], v[i:j], rel_tol):
+        if all(is_steady(t[i:j], x[i:j], rel_tol) for x in vs):
             return float(t[i])
     return None

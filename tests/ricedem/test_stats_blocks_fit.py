@@ -74,6 +74,24 @@ def test_steady_state_of_exponential_rise():
     assert not is_steady(t[early], v[early])
 
 
+def test_steady_state_needs_every_series_flat():
+    """A mill started from a faster mill's steady state: the mean speed drops at once and then
+    creeps back up while the chamber refills. The speed alone passes the window test from
+    t = 0 (the early drop offsets the rise); with the hold-up as a second series the steady
+    state starts once the refill has (nearly) ended."""
+    t = np.linspace(0, 1.2, 241)                                     # every 5 ms
+    speed = 0.30 + 0.02 * (1 - np.exp(-t / 0.25))
+    speed[t < 0.04] = 0.46                                           # the drop in the first 40 ms
+    holdup = 1440 + 230 * (1 - np.exp(-t / 0.2))                     # 1440 -> 1670 grains
+    assert detect_steady_state(t, speed, window=0.25) < 0.05      # inside the drop itself
+    ts = detect_steady_state(t, np.array([speed, holdup]), window=0.25)
+    # the hold-up's rise left after ts, 230 exp(-ts/0.2), is ~5 % of the charge from ts ~ 0.17 s
+    assert 0.12 < ts < 0.3
+    assert ts == detect_steady_state(t, holdup, window=0.25)
+    with pytest.raises(ValueError, match="differ"):
+        detect_steady_state(t, np.array([speed[:-1], holdup[:-1]]), window=0.25)
+
+
 def test_fit_exact_line_and_seed_numbers():
     n = np.array([700.0, 1050.0, 1400.0])
     f = fit_line(n, 2.147e-4 * n - 0.1077)
