@@ -131,7 +131,8 @@ def build_scene(n, workdir: Path, rolling="rolling_friction_cdt", effects=None, 
               "motion": {"type": "rotate", "axis": [0, 0, 1], "point": [0, 0, 0], "rpm": 60.0 / period,
                          "start": 1e9, "driven": True}},
              {"type": "mesh", "name": "bars", "part": "bars", "material": "wall", "file": str(bars)}]
-    raw = {"simulation": {"dt": DT, "effects": eff, "gravity": [0, 0, -9.81], "skin": 0.00044,
+    # sort_every 1000: as LIGGGHTS' default atom sort (atom_modify sort 1000)
+    raw = {"simulation": {"dt": DT, "effects": eff, "gravity": [0, 0, -9.81], "skin": 0.00044, "sort_every": 1000,
                           "domain": {"min": [-0.0205, -0.0205, -0.0005], "max": [0.0205, 0.0205, lid + 0.0005]}},
            "materials": mats, "interactions": inter, "particles": parts, "walls": walls}
     return scene_from_dict(raw, name=f"drum-N{n}")
@@ -160,7 +161,7 @@ def build_clump_scene(n_grains, workdir: Path):
                          "start": 1e9, "driven": True}},
              {"type": "mesh", "name": "bars", "material": "wall", "file": str(bars)}]
     raw = {"simulation": {"dt": DT, "effects": ["hertz_mindlin", "coulomb_friction", "rolling_friction_cdt", "gravity"],
-                          "gravity": [0, 0, -9.81], "skin": 0.00044, "on_leave": "remove",
+                          "gravity": [0, 0, -9.81], "skin": 0.00044, "on_leave": "remove", "sort_every": 1000,
                           "domain": {"min": [-0.0205, -0.0205, -0.0005], "max": [0.0205, 0.0205, H + 0.0005]}},
            "materials": mats, "interactions": inter, "templates": tm, "factories": fac, "walls": walls}
     return scene_from_dict(raw, name=f"drum-clumps-{n_grains}")

@@ -70,7 +70,8 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
     except InstabilityError as exc:
         lg = exc.last_good
         if lg is not None:
-            write_state_csv(out / "last_good_particles.csv", lg["bpos"], lg["bvel"], lg["bomega"], lg["active"])
+            write_state_csv(out / "last_good_particles.csv", lg["bpos"], lg["bvel"], lg["bomega"], lg["active"],
+                            lg.get("body_id"))
             np.savez(out / "last_good_state.npz", **lg)
         write_summary(sim, out / "summary.json", {"status": "unstable", "error": str(exc),
                                                   "last_good_t": None if lg is None else float(lg["t"])})

@@ -144,6 +144,18 @@ def compact_rows2(buf_a, buf_b, counts, start, out_a, out_b):
             out_b[k + m] = buf_b[i, m]
 
 
+@njit(parallel=True, cache=True)
+def permute_rows(old_start, rows, new_start, out_index):
+    """For a CSR list re-indexed by a row permutation (new row i = old row rows[i]): the old
+    entry index of every new entry (out_index[k_new] = k_old); the caller gathers its columns."""
+    n = rows.shape[0]
+    for i in prange(n):
+        a = old_start[rows[i]]
+        k = new_start[i]
+        for m in range(new_start[i + 1] - new_start[i]):
+            out_index[k + m] = a + m
+
+
 @njit(cache=True)
 def transpose(pj, S):
     P = pj.shape[0]

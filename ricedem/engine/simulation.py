@@ -129,6 +129,9 @@ class Simulation:
         self._force_rebuild = True
         self._pair_width = 16      # one-pass neighbour scan: scratch row widths (grow on overflow)
         self._wall_width = 8
+        self.sort_every = int(sim.get("sort_every") or 0)
+        self._last_sort_step = 0
+        self.n_sorts = 0
 
         # materials / pair table
         self.materials = [m["name"] for m in d["materials"]]
@@ -225,6 +228,9 @@ class Simulation:
         self.btemplate = np.zeros(B, np.int64)
         self.bmat = np.zeros(B, np.int64)
         self.bfactory = np.full(B, -1, np.int64)
+        # body_id[b]: the scene's id of the body stored in slot b (slots are reordered in memory
+        # by `sort_every`; outputs and contact samples use the ids)
+        self.body_id = np.arange(B, dtype=np.int64)
         self.srad = np.zeros(S)
         self.soff = np.zeros((S, 3))
         self.sbody = np.repeat(np.arange(B, dtype=np.int64), ns)
@@ -555,6 +561,8 @@ class Simulation:
 
     # ------------------------------------------------------------------ lists
     def _rebuild(self):
+        if self.sort_every and self.step_count - self._last_sort_step >= self.sort_every:
+            self._sort_bodies()
         S = self.S
         sact = self.active[self.sbody]
         nx, ny, nz = self.nc
@@ -642,6 +650,85 @@ class Simulation:
         self._reset[:] = False
         self._force_rebuild = False
         self.n_rebuilds += 1
+
+    # ------------------------------------------------------------------ memory order
+    _BODY_ARRAYS = ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "bmass", "binert", "binvI",
+                    "active", "btemplate", "bmat", "bfactory", "flag", "body_id")
+    _SPHERE_ARRAYS = ("srad", "soff", "smat", "spos", "svel", "sref", "disp2", "sF", "sT", "sovl",
+                      "_reset")
+
+    def _sort_bodies(self):
+        """Reorder bodies (and their spheres) in memory by the cell of their centre, so that
+        neighbours sit close together in every array the force kernels read (as LAMMPS' atom
+        sort). Inactive bodies go last in their old order, so factories insert the same ids."""
+        self._last_sort_step = self.step_count
+        B = self.B
+        nx, ny, nz = self.nc
+        c = np.floor((self.bpos - self.lo) * self.inv_h).astype(np.int64)
+        c = np.clip(c, 0, np.array([nx - 1, ny - 1, nz - 1]))
+        key = (c[:, 2] * ny + c[:, 1]) * nx + c[:, 0]
+        key = np.where(self.active, key, nx * ny * nz)
+        bp = np.argsort(key, kind="stable")
+        if np.array_equal(bp, np.arange(B)):
+            return
+        self._apply_body_perm(bp)
+        self.n_sorts += 1
+
+    def _apply_body_perm(self, bp):
+        """Slot b takes the body now in slot bp[b]; spheres, neighbour lists and histories follow."""
+        ns = np.diff(self.bs_start)
+        ns_new = ns[bp]
+        start_new = np.zeros(self.B + 1, np.int64)
+        np.cumsum(ns_new, out=start_new[1:])
+        S = self.S
+        sp = np.repeat(self.bs_start[:-1][bp] - start_new[:-1], ns_new) + np.arange(S, dtype=np.int64)
+        inv = np.empty(S, np.int64)
+        inv[sp] = np.arange(S, dtype=np.int64)
+        for k in self._BODY_ARRAYS:
+            setattr(self, k, np.ascontiguousarray(getattr(self, k)[bp]))
+        for k in self._SPHERE_ARRAYS:
+            setattr(self, k, np.ascontiguousarray(getattr(self, k)[sp]))
+        if self.wear_pp_s.shape[0] == S:
+            self.wear_pp_s = np.ascontiguousarray(self.wear_pp_s[sp])
+        if self.wear_pw_s.shape[0] == S:
+            self.wear_pw_s = np.ascontiguousarray(self.wear_pw_s[sp])
+        self.bs_start = start_new
+        self.sbody = np.repeat(np.arange(self.B, dtype=np.int64), ns_new)
+        # pair rows (by sphere) move with their sphere; partners are renamed
+        cnt = np.diff(self.pstart)[sp]
+        pst = np.zeros(S + 1, np.int64)
+        np.cumsum(cnt, out=pst[1:])
+        src = np.empty(int(pst[-1]), np.int64)
+        NB.permute_rows(self.pstart, sp, pst, src)
+        self.pj = inv[self.pj[src]]
+        self.pi = np.repeat(np.arange(S, dtype=np.int64), cnt)
+        self.phist = np.ascontiguousarray(self.phist[src])
+        self.pstart = pst
+        self.tstart, self.tlist = NB.transpose(self.pj, S)
+        self.povl = np.ascontiguousarray(self.povl[src])
+        # wall candidate rows move with their sphere
+        cnt = np.diff(self.wstart)[sp]
+        wst = np.zeros(S + 1, np.int64)
+        np.cumsum(cnt, out=wst[1:])
+        src = np.empty(int(wst[-1]), np.int64)
+        NB.permute_rows(self.wstart, sp, wst, src)
+        for k in ("wc_wall", "wc_elem", "whist", "wside", "wact"):
+            setattr(self, k, np.ascontiguousarray(getattr(self, k)[src]))
+        self.wstart = wst
+        self._pool = {}
+        povl, wact = self.povl, self.wact
+        self._alloc_pair_out(len(self.pj))
+        self._alloc_wall_out(len(self.wc_wall))
+        self.povl[:] = povl
+        self.wact[:] = wact
+        self._force_rebuild = True
+        self._last_good = self.light_snapshot()
+
+    def slots_of(self, ids):
+        """Memory slots of the bodies with these ids (identity unless `sort_every` is on)."""
+        inv = np.empty(self.B, np.int64)
+        inv[self.body_id] = np.arange(self.B, dtype=np.int64)
+        return inv[np.asarray(ids, np.int64)]
 
     def _need_rebuild(self):
         if self._force_rebuild:
@@ -817,9 +904,11 @@ class Simulation:
             "(or set simulation.on_leave = \"remove\")")
         if self.dt > frac * self.t_rayleigh:
             likely = f"dt too large (forced above {frac:g} x the Rayleigh time); or " + likely
+        slot = b
+        b = int(self.body_id[slot])
         msg = (f"unstable at step {self.step_count} (t = {self.t:.6g} s): body {b}: {cause}. "
                f"Likely cause: {likely} ({tc_hint}); body {b} at "
-               f"{np.round(self.bpos[b], 6).tolist()} moving {np.round(self.bvel[b], 4).tolist()} m/s")
+               f"{np.round(self.bpos[slot], 6).tolist()} moving {np.round(self.bvel[slot], 4).tolist()} m/s")
         raise InstabilityError(msg, step=self.step_count, body=b, cause=cause,
                                last_good=self._last_good)
 
@@ -840,9 +929,10 @@ class Simulation:
         wall = self.wc_wall[we]
         elem = np.where(self.wall_type[wall] == 2, self.wc_elem[we] - self.tri_offset[wall], -1)
         npp = len(act)
+        bid = self.body_id
         return ContactSample(
-            body_i=np.concatenate([self.sbody[i], self.sbody[owner]]),
-            body_j=np.concatenate([self.sbody[j], np.full(len(we), -1, np.int64)]),
+            body_i=bid[np.concatenate([self.sbody[i], self.sbody[owner]])],
+            body_j=np.concatenate([bid[self.sbody[j]], np.full(len(we), -1, np.int64)]),
             wall=np.concatenate([np.full(npp, -1, np.int64), wall]),
             element=np.concatenate([np.full(npp, -1, np.int64), elem]),
             sphere_i=np.concatenate([i, owner]),
@@ -918,7 +1008,7 @@ class Simulation:
 
     def light_snapshot(self):
         """Body state only (what the stability guard keeps as the last good state)."""
-        d = {k: getattr(self, k).copy() for k in ("bpos", "bvel", "bomega", "bquat", "bL", "active")}
+        d = {k: getattr(self, k).copy() for k in ("bpos", "bvel", "bomega", "bquat", "bL", "active", "body_id")}
         d["t"] = self.t
         d["step_count"] = self.step_count
         return d
@@ -932,6 +1022,8 @@ class Simulation:
         d["wall_geo_ref"] = self._wall_geo_ref.copy()
         d["force_rebuild"] = self._force_rebuild
         d["wall_phase"] = self.wall_phase.copy()
+        d["body_id"] = self.body_id.copy()
+        d["last_sort_step"] = self._last_sort_step
         return d
 
     def restore(self, d):
@@ -946,6 +1038,16 @@ class Simulation:
             raise ValueError("neighbour lists do not match the scene")
         if len(d["tri_wear"]) != self.T:
             raise ValueError(f"state has {len(d['tri_wear'])} wall triangles, the scene {self.T}")
+        if "body_id" in d:
+            bid = np.asarray(d["body_id"], np.int64)
+            if len(bid) != self.B or not np.array_equal(np.sort(bid), np.arange(self.B)):
+                raise ValueError("state's body ids do not match the scene")
+            if not np.array_equal(bid, self.body_id):
+                # the saved slots hold bodies body_id[b]: lay the scene's bodies out the same way
+                inv = np.empty(self.B, np.int64)
+                inv[self.body_id] = np.arange(self.B, dtype=np.int64)
+                self._apply_body_perm(inv[bid])
+            self._last_sort_step = int(d.get("last_sort_step", 0))
         for k in self._STATE:
             setattr(self, k, np.array(d[k]))
         # wear sums exist only with the "wear" effect: re-create them if the state came from a

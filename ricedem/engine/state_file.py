@@ -77,10 +77,12 @@ def save_state(path, *, bpos, bquat, bvel, bomega, active, n_spheres, angles: di
 def write_state(sim, path, source: str = "") -> Path:
     """Save the current body state of a Simulation."""
     walls = sim.scene.data["walls"]
-    return save_state(path, bpos=sim.bpos, bquat=sim.bquat, bvel=sim.bvel, bomega=sim.bomega,
-                      active=sim.active, n_spheres=np.diff(sim.bs_start),
+    o = np.argsort(sim.body_id)            # slots in id order (memory order may be sorted)
+    ns = np.diff(sim.bs_start)[o]
+    return save_state(path, bpos=sim.bpos[o], bquat=sim.bquat[o], bvel=sim.bvel[o],
+                      bomega=sim.bomega[o], active=sim.active[o], n_spheres=ns,
                       angles=wall_angles(walls, sim.t, sim.wall_phase),
-                      meta=_meta(sim.scene.data, sim.t, source or "Simulation", np.diff(sim.bs_start)))
+                      meta=_meta(sim.scene.data, sim.t, source or "Simulation", ns))
 
 
 def state_from_run(run_dir, out_path) -> Path:
@@ -100,6 +102,10 @@ def state_from_run(run_dir, out_path) -> Path:
             raise StateFileError(f"{ck}: not a ricedem checkpoint (missing {', '.join(miss)})")
         st = {k: z[k] for k in need}
         phase = z["wall_phase"] if "wall_phase" in z.files else None
+        if "body_id" in z.files:            # memory order -> id order
+            o = np.argsort(z["body_id"])
+            for k in ("bpos", "bquat", "bvel", "bomega", "active"):
+                st[k] = st[k][o]
     t = float(st["t"])
     n_spheres = _sphere_counts(data)
     if len(n_spheres) != len(st["bpos"]):

@@ -11,12 +11,16 @@ __all__ = ["write_particles_csv", "write_summary", "VtkWriter", "write_state_csv
 
 def write_particles_csv(sim, path) -> None:
     """id,x,y,z,vx,vy,vz,wx,wy,wz (SI) for every active body (clump centre of mass)."""
-    write_state_csv(path, sim.bpos, sim.bvel, sim.bomega, sim.active)
+    write_state_csv(path, sim.bpos, sim.bvel, sim.bomega, sim.active, getattr(sim, "body_id", None))
 
 
-def write_state_csv(path, pos, vel, omega, active) -> None:
-    idx = np.nonzero(np.asarray(active))[0]
-    data = np.column_stack([idx, pos[idx], vel[idx], omega[idx]])
+def write_state_csv(path, pos, vel, omega, active, ids=None) -> None:
+    """Rows in id order; `ids[b]` is the id of memory slot b (default: the slot itself)."""
+    act = np.asarray(active)
+    ids = np.arange(len(act)) if ids is None else np.asarray(ids)
+    idx = np.nonzero(act)[0]
+    idx = idx[np.argsort(ids[idx], kind="stable")]
+    data = np.column_stack([ids[idx], pos[idx], vel[idx], omega[idx]])
     with open(path, "w") as fh:
         fh.write("id,x,y,z,vx,vy,vz,wx,wy,wz\n")
         for row in data:
@@ -96,7 +100,7 @@ class VtkWriter:
         b = sim.sbody[s_act]
         name = f"particles_{k:05d}.vtu"
         write_vtu_points(self.dir / name, sim.spos[s_act],
-                         {"radius": sim.srad[s_act], "body": b, "velocity": sim.bvel[b],
+                         {"radius": sim.srad[s_act], "body": sim.body_id[b], "velocity": sim.bvel[b],
                           "speed": np.linalg.norm(sim.bvel[b], axis=1), "omega": sim.bomega[b]})
         self.frames.append((sim.t, name))
         if sim.T:

@@ -264,7 +264,7 @@ def _flatten(d, prefix=""):
 
 _SIM_KEYS = {"dt", "duration", "gravity", "effects", "domain", "skin", "dt_max_fraction",
              "force_dt", "seed", "max_overlap_fraction", "on_leave", "normal_attraction",
-             "checkpoint_every", "description", "initial_state"}
+             "checkpoint_every", "description", "initial_state", "sort_every"}
 _TOP_KEYS = {"simulation", "materials", "interactions", "templates", "particles", "factories",
              "walls", "observers", "output", "mill", "regions", "description", "name"}
 
@@ -310,6 +310,11 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                            choices={"stop", "remove"})
     sim["normal_attraction"] = _bool(ctx, sim_in, "normal_attraction", "simulation", True)
     sim["checkpoint_every"] = _num(ctx, sim_in, "checkpoint_every", "simulation", default=0.0, lo=0)
+    # reorder bodies in memory by cell every this many steps (0 = never), as LAMMPS' atom sort
+    srt = _num(ctx, sim_in, "sort_every", "simulation", default=0, lo=0)
+    if srt != int(srt):
+        ctx.err("simulation.sort_every", f"must be a whole number of steps, got {srt!r}")
+    sim["sort_every"] = int(srt)
     sim["description"] = sim_in.get("description", "")
     # a saved body state (`ricedem save-state`) to start from instead of the factories' fill;
     # relative to the scene file. Checked against the scene when the simulation is built.

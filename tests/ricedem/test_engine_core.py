@@ -217,3 +217,60 @@ def test_triangle_bins_match_brute_force():
     for c in range(len(la)):
         assert A[1][A[0][c]:A[0][c + 1]].tolist() == la[c]
         assert M[1][M[0][c]:M[0][c + 1]].tolist() == la[c] + lb[c]
+
+
+# ------------------------------------------------------------------ memory order (sort_every)
+def _pile(sort_every=0, count=80):
+    fac = [{"template": "rice", "material": "rice", "count": count, "velocity": [0.0, 0.0, -1.0],
+            "region": {"type": "cylinder", "center": [0, 0], "radius": 0.012, "z": [0.002, 0.04]}}]
+    tm = [{"name": "rice", "type": "ellipsoid", "long": 6.6e-3, "short": 2.2e-3, "n_spheres": 5}]
+    walls = [floor(), {"type": "cylinder", "name": "cup", "material": "steel", "radius": 0.0125,
+                       "side": "inside"}]
+    return make_scene(walls=walls, templates=tm, factories=fac, dt=2e-5,
+                      effects=EFF + ["rolling_friction", "wear"],
+                      extra_sim={"sort_every": sort_every,
+                                 "domain": {"min": [-0.02, -0.02, -0.005], "max": [0.02, 0.02, 0.06]}})
+
+
+def test_sorted_memory_order_gives_the_same_physics(tmp_path):
+    a = Simulation(_pile(0), threads=1)
+    b = Simulation(_pile(40), threads=1)
+    a.step(2500)
+    b.step(2500)
+    assert b.n_sorts >= 3 and not np.array_equal(b.body_id, np.arange(b.B))
+    assert np.array_equal(np.sort(b.body_id), np.arange(b.B))
+    sl = b.slots_of(np.arange(b.B))
+    assert np.array_equal(b.body_id[sl], np.arange(b.B))
+    # the same bodies in other slots: only the summation order of forces differs
+    assert np.abs(b.bpos[sl] - a.bpos).max() < 1e-10
+    assert np.abs(b.bvel[sl] - a.bvel).max() < 1e-7
+    # spheres follow their body, contact samples and outputs speak in body ids
+    for s in (a, b):
+        assert np.array_equal(np.diff(s.bs_start), np.full(s.B, 5))
+        assert np.array_equal(s.sbody, np.repeat(np.arange(s.B), 5))
+    ca, cb = a.contacts(), b.contacts()
+    def key(c):      # a pair may be stored from either side
+        return sorted((min(i, j), max(i, j), w) if j >= 0 else (i, j, w)
+                      for i, j, w in zip(c.body_i.tolist(), c.body_j.tolist(), c.wall.tolist()))
+    assert key(ca) == key(cb) and len(ca) > 50
+    from ricedem.output import write_particles_csv
+    write_particles_csv(a, tmp_path / "a.csv")
+    write_particles_csv(b, tmp_path / "b.csv")
+    ra = np.loadtxt(tmp_path / "a.csv", delimiter=",", skiprows=1)
+    rb = np.loadtxt(tmp_path / "b.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(ra[:, 0], rb[:, 0]) and np.abs(ra[:, 1:4] - rb[:, 1:4]).max() < 1e-9
+
+
+def test_sorted_run_resumes_exactly(tmp_path):
+    a = Simulation(_pile(40), threads=1)
+    a.step(400)
+    b = Simulation(_pile(40), threads=1)
+    b.step(170)
+    assert b.n_sorts >= 1
+    b.save_checkpoint(tmp_path / "ck.npz")
+    c = Simulation(_pile(40), threads=1)
+    c.load_checkpoint(tmp_path / "ck.npz")
+    assert np.array_equal(c.body_id, b.body_id) and np.array_equal(c.bmass, b.bmass)
+    c.step(230)
+    assert np.array_equal(a.body_id, c.body_id)
+    assert np.array_equal(a.bpos, c.bpos) and np.array_equal(a.bomega, c.bomega)

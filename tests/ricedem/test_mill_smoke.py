@@ -81,6 +81,7 @@ def test_smoke_grains_stay_in_the_mill(smoke):
     assert np.all(np.hypot(p[:, 0], p[:, 1]) < 0.041) and np.all((p[:, 2] > 0) & (p[:, 2] < 0.19))
 
 
+@pytest.mark.filterwarnings("ignore:mill observer. no steady state")  # 44 ms of filling: not steady, by design
 def test_smoke_resume_matches_uninterrupted(smoke, tmp_path):
     _, full = smoke
     out = tmp_path / "resume"
