@@ -54,6 +54,10 @@ def simulate(scene, rpm, out, duration, sets, fidelity, resume, vtk_every, check
         overrides["simulation.force_dt"] = "true"
     try:
         sc = load_scene(scene, overrides=overrides, fidelity=fidelity)
+        fid = sc.data.get("fidelity")
+        if fid:
+            how = "asked for" if fidelity else "the scene's default; --fidelity to choose another"
+            click.echo(f"ricedem: {sc.name}: fidelity preset {fid!r} ({how})", err=True)
         summ = simulate_scene(sc, out, duration=duration, rpm=rpm, resume=resume,
                               vtk_every=vtk_every, progress=not no_progress, threads=threads,
                               checkpoint_every=checkpoint_every)

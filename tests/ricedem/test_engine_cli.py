@@ -64,3 +64,14 @@ def test_instability_exit_4_writes_last_good_state(tmp_path):
     assert "unstable at step" in res.output
     assert (tmp_path / "o" / "last_good_particles.csv").exists()
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["status"] == "unstable"
+
+
+def test_default_mill_run_names_its_preset(tmp_path):
+    """`ricedem simulate` with no scene runs the built-in mill at the scene's default preset and
+    says which; a run too short for the mill's statistics ends with exit 2 and one line."""
+    res = CliRunner().invoke(main, ["simulate", "--out", str(tmp_path / "o"), "--duration", "1.5e-4",
+                                    "--no-progress", "--threads", "1"])
+    assert "ricedem: vertical-mill: fidelity preset 'warm-fast' (the scene's default" in res.output
+    assert res.exit_code == 2 and "raise simulation.duration" in res.output
+    assert "Traceback" not in res.output
+    assert (tmp_path / "o" / "particles_final.csv").exists()
