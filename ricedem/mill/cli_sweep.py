@@ -82,10 +82,12 @@ def sweep(args, rpms, out, fidelity, sets, duration, jobs, grids, backend, sched
     except (RuntimeError, ValueError, FileNotFoundError) as e:
         click.echo(f"ricedem sweep: {e}", err=True)
         sys.exit(2)
-    for r, a, e, s in zip(res["rpm"], res["abrasion_rate_g_s"], res["abrasion_rate_err_g_s"],
-                          res["seed"]["abrasion_rate_g_s"]):
+    reached = res.get("steady_state_reached") or [None] * len(res["rpm"])
+    for r, a, e, s, ok in zip(res["rpm"], res["abrasion_rate_g_s"], res["abrasion_rate_err_g_s"],
+                              res["seed"]["abrasion_rate_g_s"], reached):
         click.echo(f"{r:7.0f} rpm  Ar = {a:.4g} +- {e if e is not None else float('nan'):.2g} g/s"
-                   f"   (seed Eq. 7: {s:.4g} g/s)")
+                   f"   (seed Eq. 7: {s:.4g} g/s)"
+                   + ("   NO STEADY STATE: averaged the run's last half; raise --duration" if ok is False else ""))
     if "p1" in res:
         click.echo(f"Ar = p1 n + p2: p1 = {res['p1']:.4g} +- {res['p1_err']:.2g}, "
                    f"p2 = {res['p2']:.4g} +- {res['p2_err']:.2g}, R^2 = {res['r2']:.4f}")

@@ -102,6 +102,7 @@ def fit_sweep(rpms, summaries: list[dict]) -> dict:
         "abrasion_rate_err_g_s": [None if not np.isfinite(e) else float(e) for e in err],
         "by_type_g_s": [{k: s["abrasion_rate_g_s"][k] for k in ("pp", "pr", "ps")} for s in summaries],
         "steady_state_s": [s.get("steady_state_s") for s in summaries],
+        "steady_state_reached": [s.get("steady_state_reached") for s in summaries],
         "rises_with_speed": bool(np.all(np.diff(tot[np.argsort(rpms)]) > 0)),
     }
     if len(np.unique(rpms)) >= 2:

@@ -35,11 +35,15 @@ def test_sweep_cli_refit_reads_runs(tmp_path):
     for r, t in ((700, 0.04), (1050, 0.12), (1400, 0.19)):
         d = tmp_path / f"rpm{r}"
         d.mkdir()
-        (d / "summary.json").write_text(json.dumps(fake_summary(t, 0.005)))
+        (d / "summary.json").write_text(json.dumps({**fake_summary(t, 0.005), "steady_state_reached": r > 700}))
     res = CliRunner().invoke(sweep, ["--rpm", "700", "1050", "1400", "--out", str(tmp_path), "--refit"])
     assert res.exit_code == 0, res.output
     out = json.loads((tmp_path / "sweep.json").read_text())
     assert out["rpm"] == [700, 1050, 1400]
+    assert out["steady_state_reached"] == [False, True, True]
+    lines = [ln for ln in res.output.splitlines() if " rpm  Ar = " in ln]
+    assert "NO STEADY STATE" in lines[0] and "raise --duration" in lines[0]
+    assert not any("NO STEADY STATE" in ln for ln in lines[1:])
     assert set(out) >= {"rpm", "abrasion_rate_g_s", "p1", "p2", "r2"}
     assert 0.9 < out["r2"] <= 1.0
 
