@@ -143,14 +143,7 @@ class Simulation:
         self._midx = midx
 
         # templates
-        self.templates = {}
-        for t in d["templates"]:
-            if t["type"] == "sphere":
-                self.templates[t["name"]] = sphere_template(t["name"], t["radius"])
-            elif t["type"] == "ellipsoid":
-                self.templates[t["name"]] = ellipsoid_template(t["name"], t["long"], t["short"], t["n_spheres"])
-            else:
-                self.templates[t["name"]] = spheres_template(t["name"], t["spheres"])
+        self.templates = {t["name"]: scene_template(t) for t in d["templates"]}
         self.template_names = list(self.templates)
 
         self._build_bodies(d)
@@ -1103,6 +1096,15 @@ class Simulation:
                 "effects": self.effects, "rayleigh_time_s": self.t_rayleigh,
                 "dt_over_rayleigh": self.dt / self.t_rayleigh, "neighbour_rebuilds": self.n_rebuilds,
                 "n_contacts": self.n_contacts(), "threads": self.threads}
+
+
+def scene_template(t: dict):
+    """The particle template of a scene's [[templates]] entry."""
+    if t["type"] == "sphere":
+        return sphere_template(t["name"], t["radius"])
+    if t["type"] == "ellipsoid":
+        return ellipsoid_template(t["name"], t["long"], t["short"], t["n_spheres"])
+    return spheres_template(t["name"], t["spheres"])
 
 
 def _scratch_width(seen: int, width: int) -> int:

@@ -118,15 +118,8 @@ def state_from_run(run_dir, out_path) -> Path:
 
 def _sphere_counts(d: dict) -> np.ndarray:
     """Spheres per body, in body order, as the engine lays them out (particles, then factories)."""
-    from ..particles import ellipsoid_template, spheres_template
-    tn = {}
-    for t in d["templates"]:
-        if t["type"] == "sphere":
-            tn[t["name"]] = 1
-        elif t["type"] == "ellipsoid":
-            tn[t["name"]] = ellipsoid_template(t["name"], t["long"], t["short"], t["n_spheres"]).n_spheres
-        else:
-            tn[t["name"]] = spheres_template(t["name"], t["spheres"]).n_spheres
+    from .simulation import scene_template
+    tn = {t["name"]: scene_template(t).n_spheres for t in d["templates"]}
     out = [tn[p["template"]] if p["template"] else 1 for p in d["particles"]]
     for f in d["factories"]:
         out += [tn[f["template"]]] * f["count"]
@@ -172,13 +165,14 @@ def apply_state(sim, path) -> dict:
                       f"{sim.scene.fname}; grains may start inside a wall (the overlap guard "
                       "stops such a run). Save a state from a run of this scene.", stacklevel=3)
     names = {str(n): float(a) for n, a in zip(d["wall_names"], d["wall_angles"])}
-    for i, w in enumerate(sim.scene.data["walls"]):
-        m = w.get("motion")
-        if m and m["type"] == "rotate":
+    walls = sim.scene.data["walls"]
+    unphased = wall_angles(walls, sim.t)          # where the scene's own motion puts each rotor now
+    for i, w in enumerate(walls):
+        if w["name"] in unphased:
             if w["name"] not in names:
                 raise StateFileError(f"{path}: has no angle for rotating wall {w['name']!r} of "
                                      f"{sim.scene.fname} (it has {sorted(names) or 'none'})")
-            sim.wall_phase[i] = names[w["name"]] - m["rpm"] * 2 * math.pi / 60.0 * max(0.0, sim.t - m["start"])
+            sim.wall_phase[i] = names[w["name"]] - unphased[w["name"]]
     q = d["bquat"].astype(np.float64)
     q /= np.linalg.norm(q, axis=1)[:, None]
     sim.bpos[:] = d["bpos"]
