@@ -668,7 +668,10 @@ class Simulation:
         self.n_sorts += 1
 
     def _apply_body_perm(self, bp):
-        """Slot b takes the body now in slot bp[b]; spheres, neighbour lists and histories follow."""
+        """Slot b takes the body now in slot bp[b]; spheres, neighbour rows and histories follow.
+        Only what a rebuild carries over is permuted (rows, partners, histories, wall sides):
+        both callers replace the transposed list and the per-contact outputs right after
+        (`_rebuild` builds new ones, `restore` loads them)."""
         ns = np.diff(self.bs_start)
         ns_new = ns[bp]
         start_new = np.zeros(self.B + 1, np.int64)
@@ -697,23 +700,15 @@ class Simulation:
         self.pi = np.repeat(np.arange(S, dtype=np.int64), cnt)
         self.phist = np.ascontiguousarray(self.phist[src])
         self.pstart = pst
-        self.tstart, self.tlist = NB.transpose(self.pj, S)
-        self.povl = np.ascontiguousarray(self.povl[src])
         # wall candidate rows move with their sphere
         cnt = np.diff(self.wstart)[sp]
         wst = np.zeros(S + 1, np.int64)
         np.cumsum(cnt, out=wst[1:])
         src = np.empty(int(wst[-1]), np.int64)
         NB.permute_rows(self.wstart, sp, wst, src)
-        for k in ("wc_wall", "wc_elem", "whist", "wside", "wact"):
+        for k in ("wc_wall", "wc_elem", "whist", "wside"):
             setattr(self, k, np.ascontiguousarray(getattr(self, k)[src]))
         self.wstart = wst
-        self._pool = {}
-        povl, wact = self.povl, self.wact
-        self._alloc_pair_out(len(self.pj))
-        self._alloc_wall_out(len(self.wc_wall))
-        self.povl[:] = povl
-        self.wact[:] = wact
         self._force_rebuild = True
         self._last_good = self.light_snapshot()
 
