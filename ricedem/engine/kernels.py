@@ -90,84 +90,126 @@ def _contact(tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, h
     return fx, fy, fz, h0, h1, h2, max(fn, 0.0), vt, vn, rx, ry, rz, ratio
 
 
+# Per-pair output row, one 64-byte cache line (the array is 64-byte aligned), read back by the
+# second sphere of the pair in `sphere_forces`, whose pairs are scattered over the list:
+# (whether the pair touches is in the dense array povl, so that the many listed pairs that do
+# not touch cost no row at all)
+PF_F = 0            # 0-2: contact force on the row's sphere i (minus on j)
+PF_TJ = 3           # 3-5: torque on j
+PF_WEAR = 6         # F_n |v_t| (wear bookkeeping only)
+PF_WIDTH = 8        # (7: padding to the cache line)
+
+
 @njit(parallel=True, cache=True)
-def pair_forces(tang, cap, roll, wear, pi, pj, hist, spos, srad, sbody, smat, svel, bomega,
-                bmass, binvI, tab, attract, dt, pf, pti, ptj, povl, pfn, pvt, pvn):
+def pair_forces(tang, cap, roll, wear, pstart, pj, hist, spos, srad, sbody, smat, svel, bomega,
+                bmass, binvI, tab, attract, dt, pfj, povl, pfn, pvt, pvn, sF, sT, sovl, wear_pp_s):
+    """Pair contacts row by row: sphere i's own pairs (pstart[i]:pstart[i+1]) are summed into
+    sF, sT, sovl (and wear_pp_s) of i directly; what its partners j need goes to pfj[k]
+    (`sphere_forces` adds it). Writes slot i and rows k of i only: gather form."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
-    for k in prange(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        dx = spos[j, 0] - spos[i, 0]
-        dy = spos[j, 1] - spos[i, 1]
-        dz = spos[j, 2] - spos[i, 2]
-        d2 = dx * dx + dy * dy + dz * dz
+    S = pstart.shape[0] - 1
+    for i in prange(S):
+        sfx = 0.0
+        sfy = 0.0
+        sfz = 0.0
+        stx = 0.0
+        sty = 0.0
+        stz = 0.0
+        sov = 0.0
+        swp = 0.0
+        xi = spos[i, 0]
+        yi = spos[i, 1]
+        zi = spos[i, 2]
         ri = srad[i]
-        rj = srad[j]
-        rs = ri + rj
-        if d2 >= rs * rs or d2 == 0.0:
-            # not touching: reset the spring; pf/pti/ptj are not read when povl[k] == 0
-            hist[k, 0] = 0.0
-            hist[k, 1] = 0.0
-            hist[k, 2] = 0.0
-            povl[k] = 0.0
-            continue
-        dist = math.sqrt(d2)
-        delta = rs - dist
-        nx = dx / dist
-        ny = dy / dist
-        nz = dz / dist
-        ai = ri - 0.5 * delta
-        aj = rj - 0.5 * delta
         bi = sbody[i]
-        bj = sbody[j]
-        wix = bomega[bi, 0]
-        wiy = bomega[bi, 1]
-        wiz = bomega[bi, 2]
-        wjx = bomega[bj, 0]
-        wjy = bomega[bj, 1]
-        wjz = bomega[bj, 2]
-        # velocity of the contact point on i and on j (arm vectors +a_i n and -a_j n)
-        vix = svel[i, 0] + ai * (wiy * nz - wiz * ny)
-        viy = svel[i, 1] + ai * (wiz * nx - wix * nz)
-        viz = svel[i, 2] + ai * (wix * ny - wiy * nx)
-        vjx = svel[j, 0] - aj * (wjy * nz - wjz * ny)
-        vjy = svel[j, 1] - aj * (wjz * nx - wjx * nz)
-        vjz = svel[j, 2] - aj * (wjx * ny - wjy * nx)
-        mi = bmass[bi]
-        mj = bmass[bj]
-        mstar = mi * mj / (mi + mj)
-        Rstar = ri * rj / rs
-        a = smat[i]
-        b = smat[j]
-        fx, fy, fz, h0, h1, h2, fnm, vtm, vn, rx, ry, rz, ratio = _contact(
-            tang, cap, roll, delta, nx, ny, nz, vix - vjx, viy - vjy, viz - vjz,
-            wix - wjx, wiy - wjy, wiz - wjz, hist[k, 0], hist[k, 1], hist[k, 2],
-            tab[a, b, _E], tab[a, b, _G], tab[a, b, _B], tab[a, b, _MU], tab[a, b, _MUR],
-            Rstar, mstar, ai, aj, binvI[bi], binvI[bj], attract, dt)
-        hist[k, 0] = h0
-        hist[k, 1] = h1
-        hist[k, 2] = h2
-        pf[k, 0] = fx
-        pf[k, 1] = fy
-        pf[k, 2] = fz
-        # torque on i: (a_i n) x F_i ; on j: (-a_j n) x (-F_i) = a_j n x F_i
-        cx = ny * fz - nz * fy
-        cy = nz * fx - nx * fz
-        cz = nx * fy - ny * fx
-        pti[k, 0] = ai * cx + rx
-        pti[k, 1] = ai * cy + ry
-        pti[k, 2] = ai * cz + rz
-        ptj[k, 0] = aj * cx - ratio * rx
-        ptj[k, 1] = aj * cy - ratio * ry
-        ptj[k, 2] = aj * cz - ratio * rz
-        povl[k] = delta / min(ri, rj)
+        for k in range(pstart[i], pstart[i + 1]):
+            j = pj[k]
+            dx = spos[j, 0] - xi
+            dy = spos[j, 1] - yi
+            dz = spos[j, 2] - zi
+            d2 = dx * dx + dy * dy + dz * dz
+            rj = srad[j]
+            rs = ri + rj
+            if d2 >= rs * rs or d2 == 0.0:
+                # not touching: reset the spring; pfj[k] is not read when povl[k] == 0
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
+                povl[k] = 0.0
+                continue
+            dist = math.sqrt(d2)
+            delta = rs - dist
+            nx = dx / dist
+            ny = dy / dist
+            nz = dz / dist
+            ai = ri - 0.5 * delta
+            aj = rj - 0.5 * delta
+            bj = sbody[j]
+            wix = bomega[bi, 0]
+            wiy = bomega[bi, 1]
+            wiz = bomega[bi, 2]
+            wjx = bomega[bj, 0]
+            wjy = bomega[bj, 1]
+            wjz = bomega[bj, 2]
+            # velocity of the contact point on i and on j (arm vectors +a_i n and -a_j n)
+            vix = svel[i, 0] + ai * (wiy * nz - wiz * ny)
+            viy = svel[i, 1] + ai * (wiz * nx - wix * nz)
+            viz = svel[i, 2] + ai * (wix * ny - wiy * nx)
+            vjx = svel[j, 0] - aj * (wjy * nz - wjz * ny)
+            vjy = svel[j, 1] - aj * (wjz * nx - wjx * nz)
+            vjz = svel[j, 2] - aj * (wjx * ny - wjy * nx)
+            mi = bmass[bi]
+            mj = bmass[bj]
+            mstar = mi * mj / (mi + mj)
+            Rstar = ri * rj / rs
+            a = smat[i]
+            b = smat[j]
+            fx, fy, fz, h0, h1, h2, fnm, vtm, vn, rx, ry, rz, ratio = _contact(
+                tang, cap, roll, delta, nx, ny, nz, vix - vjx, viy - vjy, viz - vjz,
+                wix - wjx, wiy - wjy, wiz - wjz, hist[k, 0], hist[k, 1], hist[k, 2],
+                tab[a, b, _E], tab[a, b, _G], tab[a, b, _B], tab[a, b, _MU], tab[a, b, _MUR],
+                Rstar, mstar, ai, aj, binvI[bi], binvI[bj], attract, dt)
+            hist[k, 0] = h0
+            hist[k, 1] = h1
+            hist[k, 2] = h2
+            # torque on i: (a_i n) x F_i ; on j: (-a_j n) x (-F_i) = a_j n x F_i
+            cx = ny * fz - nz * fy
+            cy = nz * fx - nx * fz
+            cz = nx * fy - ny * fx
+            ov = delta / min(ri, rj)
+            povl[k] = ov
+            pfj[k, PF_F] = fx
+            pfj[k, PF_F + 1] = fy
+            pfj[k, PF_F + 2] = fz
+            pfj[k, PF_TJ] = aj * cx - ratio * rx
+            pfj[k, PF_TJ + 1] = aj * cy - ratio * ry
+            pfj[k, PF_TJ + 2] = aj * cz - ratio * rz
+            sfx += fx
+            sfy += fy
+            sfz += fz
+            stx += ai * cx + rx
+            sty += ai * cy + ry
+            stz += ai * cz + rz
+            if ov > sov:
+                sov = ov
+            if wear:
+                pfj[k, PF_WEAR] = fnm * vtm
+                swp += fnm * vtm
+                pfn[k] = fnm
+                pvt[k] = vtm
+                pvn[k] = abs(vn)
+        sF[i, 0] = sfx
+        sF[i, 1] = sfy
+        sF[i, 2] = sfz
+        sT[i, 0] = stx
+        sT[i, 1] = sty
+        sT[i, 2] = stz
+        sovl[i] = sov
         if wear:
-            pfn[k] = fnm
-            pvt[k] = vtm
-            pvn[k] = abs(vn)
+            wear_pp_s[i] += swp * dt
 
 
 @njit(inline="always", cache=True)
@@ -255,55 +297,43 @@ def _feature_in(t, feat, tri_vid, tq):
 
 
 @njit(parallel=True, cache=True)
-def sphere_forces(tang, cap, roll, wear, has_mesh,
-                  pstart, tstart, tlist, pf, pti, ptj, povl, pfn, pvt,
+def sphere_forces(tang, cap, roll, wear, has_mesh, tstart, tlist, pfj, povl,
                   wstart, wc_wall, wc_elem, whist, wside,
                   wall_type, wall_mat, wall_geo, wall_vel, wall_om, wall_pt,
                   tri_v, tri_n, tri_vid, e_d, e_cp, e_feat,
                   spos, srad, sbody, smat, svel, bomega, bmass, binvI, tab, attract, dt,
                   sF, sT, sovl, wfn, wvt, wvn, wcp, wnrm, wact, wear_pp_s, wear_pw_s):
-    """Gather pair forces onto each sphere and add its wall contacts (planes, cylinders, meshes)."""
+    """Add to each sphere (after `pair_forces` summed its own pairs into sF, sT, sovl) the
+    pairs where it is the second sphere, and its wall contacts (planes, cylinders, meshes)."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
     S = spos.shape[0]
     for s in prange(S):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        ovl = 0.0
+        fx = sF[s, 0]
+        fy = sF[s, 1]
+        fz = sF[s, 2]
+        tx = sT[s, 0]
+        ty = sT[s, 1]
+        tz = sT[s, 2]
+        ovl = sovl[s]
         wpp = 0.0
-        for k in range(pstart[s], pstart[s + 1]):
-            if povl[k] <= 0.0:
-                continue
-            fx += pf[k, 0]
-            fy += pf[k, 1]
-            fz += pf[k, 2]
-            tx += pti[k, 0]
-            ty += pti[k, 1]
-            tz += pti[k, 2]
-            if povl[k] > ovl:
-                ovl = povl[k]
-            if wear:
-                wpp += pfn[k] * pvt[k]
         for q in range(tstart[s], tstart[s + 1]):
             k = tlist[q]
-            if povl[k] <= 0.0:
+            o = povl[k]
+            if o <= 0.0:
                 continue
-            fx -= pf[k, 0]
-            fy -= pf[k, 1]
-            fz -= pf[k, 2]
-            tx += ptj[k, 0]
-            ty += ptj[k, 1]
-            tz += ptj[k, 2]
-            if povl[k] > ovl:
-                ovl = povl[k]
+            fx -= pfj[k, PF_F]
+            fy -= pfj[k, PF_F + 1]
+            fz -= pfj[k, PF_F + 2]
+            tx += pfj[k, PF_TJ]
+            ty += pfj[k, PF_TJ + 1]
+            tz += pfj[k, PF_TJ + 2]
+            if o > ovl:
+                ovl = o
             if wear:
-                wpp += pfn[k] * pvt[k]
+                wpp += pfj[k, PF_WEAR]
         # ---------------------------------------------------------------- walls
         px = spos[s, 0]
         py = spos[s, 1]

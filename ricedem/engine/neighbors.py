@@ -15,11 +15,14 @@ W_PLANE, W_CYL, W_MESH = 0, 1, 2
 
 
 @njit(cache=True)
-def cell_sort(spos, sact, lo, inv_h, nx, ny, nz):
+def cell_sort(spos, sact, lo, inv_h, nx, ny, nz, cell, start, order):
+    """Counting sort of the active spheres by cell, into caller-owned arrays (reused between
+    rebuilds: fresh ones would be page-faulted in at every rebuild). cell (S,): cell of each
+    sphere, -1 if inactive; start (C + 1,): CSR offsets into order; order (S,): sphere indices
+    in cell order, its first start[C] entries used. Returns start[C], the active count."""
     S = spos.shape[0]
     C = nx * ny * nz
-    cell = np.empty(S, np.int64)
-    count = np.zeros(C + 1, np.int64)
+    start[:] = 0
     for s in range(S):
         if not sact[s]:
             cell[s] = -1
@@ -32,18 +35,19 @@ def cell_sort(spos, sact, lo, inv_h, nx, ny, nz):
         iz = min(max(iz, 0), nz - 1)
         c = (iz * ny + iy) * nx + ix
         cell[s] = c
-        count[c + 1] += 1
+        start[c + 1] += 1
     for c in range(C):
-        count[c + 1] += count[c]
-    start = count.copy()
-    order = np.empty(count[C], np.int64)
-    fill = count[:C].copy()
+        start[c + 1] += start[c]
+    # fill pointers: start[c] is advanced while placing, then shifted back by one cell
     for s in range(S):
         c = cell[s]
         if c >= 0:
-            order[fill[c]] = s
-            fill[c] += 1
-    return cell, start, order
+            order[start[c]] = s
+            start[c] += 1
+    for c in range(C, 0, -1):
+        start[c] = start[c - 1]
+    start[0] = 0
+    return start[C]
 
 
 @njit(parallel=True, cache=True)
@@ -157,20 +161,22 @@ def permute_rows(old_start, rows, new_start, out_index):
 
 
 @njit(cache=True)
-def transpose(pj, S):
+def transpose(pj, S, tstart, tlist):
+    """Rows by second sphere: tlist[tstart[j]:tstart[j + 1]] are the pair indices k with
+    pj[k] == j, in increasing k. Caller-owned outputs: tstart (S + 1,), tlist (len(pj),)."""
     P = pj.shape[0]
-    tstart = np.zeros(S + 1, np.int64)
+    tstart[:] = 0
     for k in range(P):
         tstart[pj[k] + 1] += 1
     for s in range(S):
         tstart[s + 1] += tstart[s]
-    fill = tstart[:S].copy()
-    tlist = np.empty(P, np.int64)
     for k in range(P):
         j = pj[k]
-        tlist[fill[j]] = k
-        fill[j] += 1
-    return tstart, tlist
+        tlist[tstart[j]] = k
+        tstart[j] += 1
+    for s in range(S, 0, -1):
+        tstart[s] = tstart[s - 1]
+    tstart[0] = 0
 
 
 @njit(parallel=True, cache=True)

@@ -531,14 +531,27 @@ class Simulation:
         return a[:n]
 
     def _alloc_pair_out(self, P):
-        self.pf = self._pooled("pf", P, (3,))
-        self.pti = self._pooled("pti", P, (3,))
-        self.ptj = self._pooled("ptj", P, (3,))
+        # one 64-byte row per pair (kernels.PF_*): the second sphere of a pair reads it back
+        # from a scattered place in the list, so it should cost one cache line, not four
+        self.pfj = self._pooled_rows("pfj", P, K.PF_WIDTH)
         self.povl = self._pooled("povl", P)
         n = P if self.f_wear else 0
         self.pfn = self._pooled("pfn", n)
         self.pvt = self._pooled("pvt", n)
         self.pvn = self._pooled("pvn", n)
+
+    def _pooled_rows(self, name, n, width, align=64):
+        """As `_pooled` for an (n, width) float64 array whose rows start on `align`-byte
+        boundaries (width * 8 a multiple of align)."""
+        pool = self.__dict__.setdefault("_pool", {})
+        a = pool.get(name)
+        if a is None or a.shape[0] < n:
+            m = int(n * 1.25) + 16
+            raw = np.zeros(m * width + align // 8, np.float64)
+            off = (-raw.ctypes.data % align) // 8
+            a = raw[off:off + m * width].reshape(m, width)
+            pool[name] = a
+        return a[:n]
 
     def _alloc_wall_out(self, E):
         self.e_d = self._pooled("e_d", E)
@@ -552,31 +565,57 @@ class Simulation:
         self.wcp = self._pooled("wcp", n, (3,))
         self.wnrm = self._pooled("wnrm", n, (3,))
 
+    def _scratch(self, name, n, tail=(), dtype=np.float64, fill=None):
+        """Length-n view of a reusable rebuild buffer: as `_pooled`, but reallocated also when
+        its row shape or dtype changes; `fill` sets the view's values."""
+        pool = self.__dict__.setdefault("_pool", {})
+        a = pool.get(name)
+        if a is None or a.shape[0] < n or a.shape[1:] != tuple(tail) or a.dtype != dtype:
+            a = np.empty((int(n * 1.25) + 16,) + tuple(tail), dtype)
+            pool[name] = a
+        v = a[:n]
+        if fill is not None:
+            v[...] = fill
+        return v
+
+    def _listbuf(self, name, n, tail=(), dtype=np.int64):
+        """The neighbour lists a rebuild makes are double-buffered: the old lists are read
+        (history transfer) while the new ones are written, and the next rebuild writes over the
+        older pair. Arrays a list ever took from elsewhere (restore, reorder) are not pooled."""
+        return self._scratch(f"{name}#{self.n_rebuilds & 1}", n, tail, dtype)
+
     # ------------------------------------------------------------------ lists
     def _rebuild(self):
+        """New pair and wall-candidate lists. Every array of size S or P comes from a pool (see
+        `_scratch`, `_listbuf`): allocating them afresh page-faulted megabytes per rebuild,
+        which showed as a sixth of a mill run's CPU time spent in the kernel."""
         if self.sort_every and self.step_count - self._last_sort_step >= self.sort_every:
             self._sort_bodies()
         S = self.S
         sact = self.active[self.sbody]
         nx, ny, nz = self.nc
-        cell, cstart, order = NB.cell_sort(self.spos, sact, self.lo, self.inv_h, nx, ny, nz)
-        counts = np.zeros(S, np.int64)
-        no = len(order)
-        ps = np.empty((no, 3))
-        rs = np.empty(no)
-        bs = np.empty(no, np.int64)
+        cell = self._scratch("cell", S, (), np.int64)
+        cstart = self._scratch("cstart", nx * ny * nz + 1, (), np.int64)
+        order = self._scratch("order", S, (), np.int64)
+        no = int(NB.cell_sort(self.spos, sact, self.lo, self.inv_h, nx, ny, nz, cell, cstart, order))
+        order = order[:no]
+        counts = self._scratch("counts", S, (), np.int64, fill=0)
+        ps = self._scratch("ps", no, (3,))
+        rs = self._scratch("rs", no)
+        bs = self._scratch("bs", no, (), np.int64)
         NB.gather_sorted(order, self.spos, self.srad, self.sbody, ps, rs, bs)
         dummy = np.zeros(0, np.int64)
         nobuf = np.zeros((0, 1), np.int32)
         # one pass into fixed-width scratch rows; the second (fill) pass only when a row overflowed
-        buf = np.empty((S, self._pair_width), np.int32)
+        buf = self._scratch("pair_rows", S, (self._pair_width,), np.int32)
         NB.scan_pairs(False, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
                       dummy, dummy, dummy, buf)
-        pstart = np.zeros(S + 1, np.int64)
+        pstart = self._listbuf("pstart", S + 1)
+        pstart[0] = 0
         np.cumsum(counts, out=pstart[1:])
         P = int(pstart[-1])
-        pi = np.empty(P, np.int64)
-        pj = np.empty(P, np.int64)
+        pi = self._listbuf("pi", P)
+        pj = self._listbuf("pj", P)
         cmax = int(counts.max()) if S else 0
         if cmax <= self._pair_width:
             NB.compact_rows(buf, counts, pstart, pi, pj)
@@ -584,9 +623,10 @@ class Simulation:
             NB.scan_pairs(True, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
                           pstart, pi, pj, nobuf)
         self._pair_width = _scratch_width(cmax, self._pair_width)
-        del buf
-        tstart, tlist = NB.transpose(pj, S)
-        hist = np.empty((P, 3))
+        tstart = self._listbuf("tstart", S + 1)
+        tlist = self._listbuf("tlist", P)
+        NB.transpose(pj, S, tstart, tlist)
+        hist = self._listbuf("phist", P, (3,), np.float64)
         NB.transfer_pairs(self.pstart, self.pj, self.phist, pstart, pj, hist, self._reset)
         self.pstart, self.pi, self.pj, self.phist = pstart, pi, pj, hist
         self.tstart, self.tlist = tstart, tlist
@@ -608,18 +648,19 @@ class Simulation:
             else:
                 tcstart = np.zeros(nx * ny * nz + 1, np.int64)
                 tclist = np.zeros(0, np.int64)
-            wc = np.zeros(S, np.int64)
+            wc = self._scratch("wcounts", S, (), np.int64)      # written for every sphere
             dummy_i = np.zeros(0, np.int64)
-            bw = np.empty((S, self._wall_width), np.int64)
-            be = np.empty((S, self._wall_width), np.int64)
+            bw = self._scratch("wall_rows", S, (self._wall_width,), np.int64)
+            be = self._scratch("elem_rows", S, (self._wall_width,), np.int64)
             NB.wall_candidates(False, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
                                self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
                                self.wstart, dummy_i, dummy_i, wc, self.tri_wall, bw, be)
-            wstart = np.zeros(S + 1, np.int64)
+            wstart = self._listbuf("wstart", S + 1)
+            wstart[0] = 0
             np.cumsum(wc, out=wstart[1:])
             E = int(wstart[-1])
-            wc_wall = np.empty(E, np.int64)
-            wc_elem = np.empty(E, np.int64)
+            wc_wall = self._listbuf("wc_wall", E)
+            wc_elem = self._listbuf("wc_elem", E)
             wmax = int(wc.max()) if S else 0
             if wmax <= self._wall_width:
                 NB.compact_rows2(bw, be, wc, wstart, wc_wall, wc_elem)
@@ -629,9 +670,8 @@ class Simulation:
                                    self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
                                    wstart, wc_wall, wc_elem, wc, self.tri_wall, nb, nb)
             self._wall_width = _scratch_width(wmax, self._wall_width)
-            del bw, be
-            whist = np.empty((E, 3))
-            wside = np.empty(E, np.int64)
+            whist = self._listbuf("whist", E, (3,), np.float64)
+            wside = self._listbuf("wside", E)
             NB.transfer_walls(self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
                               wstart, wc_wall, wc_elem, whist, wside, self._reset)
             self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside = wstart, wc_wall, wc_elem, whist, wside
@@ -844,13 +884,13 @@ class Simulation:
     def _forces(self):
         """Contact forces of the current configuration (the scene's effects only)."""
         dt = self.dt
-        K.call(K.pair_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.pi, self.pj,
-                      self.phist, self.spos, self.srad, self.sbody, self.smat, self.svel,
+        K.call(K.pair_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.pstart,
+                      self.pj, self.phist, self.spos, self.srad, self.sbody, self.smat, self.svel,
                       self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
-                      self.pf, self.pti, self.ptj, self.povl, self.pfn, self.pvt, self.pvn)
+                      self.pfj, self.povl, self.pfn, self.pvt, self.pvn, self.sF, self.sT, self.sovl,
+                      self.wear_pp_s)
         K.call(K.sphere_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.has_mesh,
-                        self.pstart, self.tstart, self.tlist, self.pf, self.pti, self.ptj,
-                        self.povl, self.pfn, self.pvt,
+                        self.tstart, self.tlist, self.pfj, self.povl,
                         self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
                         self.wall_type, self.wall_mat, self.wall_geo, self.wall_vel, self.wall_om,
                         self.wall_pt, self.tri_v, self.tri_n, self.tri_vid, self.e_d, self.e_cp,

@@ -61,6 +61,34 @@ def test_neighbour_list_finds_every_touching_pair():
         assert set(sim.pj[ks].tolist()) == {s} or len(ks) == 0
 
 
+def test_cell_sort_and_transpose_match_numpy_into_reused_buffers():
+    """The counting sorts write into caller-owned arrays that the engine reuses between
+    rebuilds: stale contents (here: garbage) must not leak into the result."""
+    from ricedem.engine import neighbors as NB
+    rng = np.random.default_rng(3)
+    S, nx, ny, nz = 500, 4, 3, 5
+    lo, inv_h = np.zeros(3), 100.0
+    spos = rng.uniform(-0.002, 0.052, (S, 3))            # some outside the grid: clamped
+    sact = rng.random(S) > 0.2
+    cell = np.full(S, 77, np.int64)
+    start = np.full(nx * ny * nz + 1, -5, np.int64)
+    order = np.full(S, 999, np.int64)
+    n = NB.cell_sort(spos, sact, lo, inv_h, nx, ny, nz, cell, start, order)
+    ijk = np.clip(np.floor((spos - lo) * inv_h).astype(int), 0, [nx - 1, ny - 1, nz - 1])
+    want_cell = np.where(sact, (ijk[:, 2] * ny + ijk[:, 1]) * nx + ijk[:, 0], -1)
+    assert n == sact.sum()
+    assert np.array_equal(cell, want_cell)
+    act = np.nonzero(sact)[0]
+    assert np.array_equal(order[:n], act[np.argsort(want_cell[act], kind="stable")])
+    assert np.array_equal(start, np.searchsorted(np.sort(want_cell[act]), np.arange(nx * ny * nz + 1)))
+    pj = rng.integers(0, 50, 400)
+    tstart = np.full(51, 3, np.int64)
+    tlist = np.full(400, -1, np.int64)
+    NB.transpose(pj, 50, tstart, tlist)
+    assert np.array_equal(tlist, np.argsort(pj, kind="stable"))
+    assert np.array_equal(tstart, np.searchsorted(np.sort(pj), np.arange(51)))
+
+
 # ------------------------------------------------------------------ determinism / resume
 def _bed(effects=EFF):
     parts, walls = lattice_bed()
