@@ -21,6 +21,7 @@ job), and all workers on one machine share Numba's on-disk kernel cache
 """
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -109,7 +110,10 @@ def run_jobs(fn: Callable, items: Iterable, *, backend: str = "auto", jobs: int 
                 yield i, None, exc
         return
     if kind == "process":
-        with _worker_env(), ProcessPoolExecutor(max_workers=min(jobs, len(items))) as ex:
+        # 'spawn': a forked child of a process that has run Numba's OpenMP pool would abort
+        # (GNU OpenMP is not fork-safe), and fork copies whatever threads the parent holds
+        ctx = multiprocessing.get_context("spawn")
+        with _worker_env(), ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=ctx) as ex:
             futs = {ex.submit(fn, it): i for i, it in enumerate(items)}
             for f in as_completed(futs):
                 exc = f.exception()

@@ -43,9 +43,32 @@ def _invalidate_stale_cache():
 
 _invalidate_stale_cache()
 
+
+def _prefer_openmp():
+    """Numba picks its thread pool at the first parallel call: TBB first by default. On this
+    project's 2-core machine one TBB parallel region cost 80-400 us to start on 2 threads,
+    OpenMP's 2 us (docs/performance.md), and a mill step starts a dozen. So OpenMP comes
+    first, then TBB, then Numba's own pool, unless the user chose (NUMBA_THREADING_LAYER or
+    NUMBA_THREADING_LAYER_PRIORITY). Numba's OpenMP layer is not fork-safe: our process
+    pools start their workers with 'spawn' (pipelines/jobs.py)."""
+    import os
+    if "NUMBA_THREADING_LAYER" in os.environ or "NUMBA_THREADING_LAYER_PRIORITY" in os.environ:
+        return
+    if numba.config.THREADING_LAYER == "default":
+        numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+
+_prefer_openmp()
+
 from ..contact.hertz import normal_force
 from ..contact.rolling import rolling_torque
 from ..contact.tangential import tangential_force
+
+# Floating-point freedoms of the two force kernels: fused multiply-adds ('contract'),
+# x / y as x * (1 / y) ('arcp') and ignoring the sign of zero ('nsz'). Each changes results
+# by round-off only. NaN and infinity stay IEEE ('nnan'/'ninf' are not given), so the
+# stability guard still sees a NaN.
+_FM = {"contract", "arcp", "nsz"}
 
 # pair-table columns (see contact/params.py)
 _E, _G, _B, _MU, _MUR = 0, 1, 2, 3, 4
@@ -100,7 +123,7 @@ PF_WEAR = 6         # F_n |v_t| (wear bookkeeping only)
 PF_WIDTH = 8        # (7: padding to the cache line)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=_FM)
 def pair_forces(tang, cap, roll, wear, pstart, pj, hist, spos, srad, sbody, smat, svel, bomega,
                 bmass, binvI, tab, attract, dt, pfj, povl, pfn, pvt, pvn, sF, sT, sovl, wear_pp_s):
     """Pair contacts row by row: sphere i's own pairs (pstart[i]:pstart[i+1]) are summed into
@@ -296,7 +319,7 @@ def _feature_in(t, feat, tri_vid, tq):
     return hu and hv
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=_FM)
 def sphere_forces(tang, cap, roll, wear, has_mesh, tstart, tlist, pfj, povl,
                   wstart, wc_wall, wc_elem, whist, wside,
                   wall_type, wall_mat, wall_geo, wall_vel, wall_om, wall_pt,

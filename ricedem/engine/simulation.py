@@ -10,7 +10,7 @@ import numba
 import numpy as np
 
 from ..contact.params import pair_table, rayleigh_time
-from ..geometry import TriMesh, rotation_matrix
+from ..geometry import TriMesh
 from ..particles import ellipsoid_template, sphere_template, spheres_template
 from ..scene import Scene, SceneError
 from . import kernels as K
@@ -372,53 +372,78 @@ class Simulation:
     def _load_mesh(self, w, scene, i):
         return load_wall_mesh(w, scene.fname, i)
 
+    def _motion(self, i, mot):
+        """Constants of wall i's motion, cached per wall and rebuilt whenever the scene's motion
+        entry changes (a caller may change rpm or start between steps)."""
+        if mot["type"] == "rotate":
+            key = ("rotate", mot["rpm"], mot["start"], tuple(mot["axis"]), tuple(mot["point"]))
+        else:
+            key = ("translate", tuple(mot["velocity"]), mot["start"])
+        cache = self.__dict__.setdefault("_mcache", {})
+        c = cache.get(i)
+        if c is not None and c[0] == key:
+            return c[1]
+        if key[0] == "rotate":
+            ax = np.asarray(mot["axis"], float)
+            om = mot["rpm"] * 2 * math.pi / 60.0
+            u = ax / np.linalg.norm(ax)
+            val = (True, float(mot["start"]), om, om * ax, (float(u[0]), float(u[1]), float(u[2])),
+                   np.asarray(mot["point"], float), None)
+        else:
+            val = (False, float(mot["start"]), 0.0, None, None, np.zeros(3),
+                   np.asarray(mot["velocity"], float))
+        cache[i] = (key, val)
+        return val
+
     def _update_walls(self, t, only_moving=False):
         """Place every wall at time t and set its surface velocity (`only_moving`: the walls
-        with a motion only; the others stay where the last full update put them)."""
+        with a motion only; the others stay where the last full update put them). Runs every
+        step, so the per-wall Python work is kept small (`_motion` caches the constants)."""
         d = self.scene.data["walls"]
         W = max(self.W, 1)
         if getattr(self, "_wall_state", None) is None or self._wall_state.shape != (W, 4) or not only_moving:
             self._wall_state = np.zeros((W, 4))
-        for i, w in enumerate(d):
+        for i in (self._moving_idx if only_moving else range(len(d))):
+            w = d[i]
             mot = w["motion"]
-            if only_moving and not mot:
-                continue
-            g0 = self.wall_geo0[i]
-            g = self.wall_geo[i]
-            g[:] = g0
-            self.wall_vel[i] = 0.0
-            self.wall_om[i] = 0.0
             R = None
-            off = np.zeros(3)
+            off = _ZERO3
+            c = _ZERO3
             if mot:
-                tau = max(0.0, t - mot["start"])
-                if mot["type"] == "rotate":
-                    om = mot["rpm"] * 2 * math.pi / 60.0
+                rot, start, om, omvec, u, c, vel = self._motion(i, mot)
+                tau = t - start if t > start else 0.0
+                if rot:
                     ang = om * tau + self.wall_phase[i]
                     self._wall_state[i, 0] = ang
-                    if t >= mot["start"]:
-                        self.wall_om[i] = om * np.asarray(mot["axis"])
-                    self.wall_pt[i] = mot["point"]
+                    if t >= start:
+                        self.wall_om[i] = omvec
+                    else:
+                        self.wall_om[i] = 0.0
+                    self.wall_pt[i] = c
                     if ang != 0.0:
-                        R = rotation_matrix(mot["axis"], ang)
+                        R = _rot_u(u, ang)
+                    self.wall_vel[i] = 0.0
                 else:
-                    v = np.asarray(mot["velocity"])
-                    off = v * tau
+                    off = vel * tau
                     self._wall_state[i, 1:] = off
-                    if t >= mot["start"]:
-                        self.wall_vel[i] = v
-            c = np.asarray(mot["point"]) if (mot and mot["type"] == "rotate") else np.zeros(3)
-            if w["type"] in ("plane", "cylinder"):
-                p = g0[0:3]
-                a = g0[3:6]
+                    self.wall_vel[i] = vel if t >= start else 0.0
+                    self.wall_om[i] = 0.0
+            else:
+                self.wall_vel[i] = 0.0
+                self.wall_om[i] = 0.0
+            typ = w["type"]
+            if typ == "plane" or typ == "cylinder":
+                g0 = self.wall_geo0[i]
+                g = self.wall_geo[i]
+                g[:] = g0
                 if R is not None:
-                    g[0:3] = R @ (p - c) + c
-                    g[3:6] = R @ a
-                g[0:3] += off
-            elif w["type"] == "mesh" and (mot or not self._mesh_placed):
-                t0, t1 = int(self.tri_offset[i]), int(self.tri_offset[i + 1])
-                NB.move_mesh(self.tri_v0, self.tri_n0, t0, t1, np.eye(3) if R is None else R,
-                             np.asarray(c, float), np.asarray(off, float), self.tri_v, self.tri_n)
+                    g[0:3] = R @ (g0[0:3] - c) + c
+                    g[3:6] = R @ g0[3:6]
+                if off is not _ZERO3:
+                    g[0:3] += off
+            elif typ == "mesh" and (mot or not self._mesh_placed):
+                NB.move_mesh(self.tri_v0, self.tri_n0, int(self.tri_offset[i]), int(self.tri_offset[i + 1]),
+                             _EYE3 if R is None else R, c, off, self.tri_v, self.tri_n)
         self._mesh_placed = True
 
     def _wall_disp(self):
@@ -1140,6 +1165,21 @@ def scene_template(t: dict):
     if t["type"] == "ellipsoid":
         return ellipsoid_template(t["name"], t["long"], t["short"], t["n_spheres"])
     return spheres_template(t["name"], t["spheres"])
+
+
+_ZERO3 = np.zeros(3)      # shared constants of _update_walls: never written to
+_EYE3 = np.eye(3)
+
+
+def _rot_u(u, ang):
+    """Rotation matrix by `ang` (rad) about the unit axis u = (x, y, z) (Rodrigues)."""
+    x, y, z = u
+    cs = math.cos(ang)
+    sn = math.sin(ang)
+    C = 1.0 - cs
+    return np.array([[cs + x * x * C, x * y * C - z * sn, x * z * C + y * sn],
+                     [y * x * C + z * sn, cs + y * y * C, y * z * C - x * sn],
+                     [z * x * C - y * sn, z * y * C + x * sn, cs + z * z * C]])
 
 
 def _scratch_width(seen: int, width: int) -> int:

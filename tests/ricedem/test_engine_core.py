@@ -302,3 +302,48 @@ def test_sorted_run_resumes_exactly(tmp_path):
     c.step(230)
     assert np.array_equal(a.body_id, c.body_id)
     assert np.array_equal(a.bpos, c.bpos) and np.array_equal(a.bomega, c.bomega)
+
+
+# ------------------------------------------------------------------ thread pool
+def test_openmp_thread_pool_is_preferred_where_available():
+    """One TBB parallel region cost 80-400 us to start on this project's machine, OpenMP's
+    2 us: the engine asks Numba for OpenMP first unless the user chose a layer."""
+    import os
+    import subprocess
+    import sys
+    code = ("import numba\n"
+            "try:\n    import numba.np.ufunc.omppool\n    have = True\n"
+            "except ImportError:\n    have = False\n"
+            "from ricedem import Simulation\n"
+            "from ricedem.testing import EFF, lattice_bed, make_scene\n"
+            "parts, walls = lattice_bed()\n"
+            "Simulation(make_scene(parts, walls, effects=EFF, dt=1e-5), threads=2).step(3)\n"
+            "print(have, numba.threading_layer())\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_THREADING_LAYER")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300, check=True).stdout.split()
+    assert out[1] == ("omp" if out[0] == "True" else out[1])
+    env["NUMBA_THREADING_LAYER"] = "workqueue"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300, check=True).stdout.split()
+    assert out[1] == "workqueue"                         # the user's choice is kept
+
+
+def _bed_job(seed, threads=None):
+    parts, walls = lattice_bed()
+    sim = Simulation(make_scene(parts, walls, effects=EFF, dt=1e-5), threads=threads)
+    sim.bvel[:, 0] += 0.01 * seed
+    sim.step(50)
+    return sim.bpos.copy()
+
+
+def test_process_pool_after_parallel_kernels_in_the_parent():
+    """GNU OpenMP is not fork-safe: a forked child of a process that has run a parallel kernel
+    aborts. The pool starts its workers with spawn, so this works and agrees with serial."""
+    from pipelines.jobs import run_jobs
+    want = {s: _bed_job(s, threads=2) for s in (1, 2)}  # the thread pool runs in this process
+    got = {i + 1: r for i, r, e in run_jobs(_bed_job, [1, 2], backend="process", jobs=2)
+           if e is None}
+    assert sorted(got) == [1, 2]
+    for s in (1, 2):
+        assert np.array_equal(got[s], want[s])
