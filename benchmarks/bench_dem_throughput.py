@@ -248,32 +248,60 @@ def _rss_mb():
     return None
 
 
+def engine_bytes(sim) -> int:
+    """Bytes of every numpy array the simulation holds, its buffer pools included (the
+    double-buffered neighbour lists, rebuild scratch rows, per-contact outputs)."""
+    seen, total = set(), 0
+    arrays = [v for v in vars(sim).values() if isinstance(v, np.ndarray)]
+    arrays += [v for v in getattr(sim, "_pool", {}).values() if isinstance(v, np.ndarray)]
+    for v in arrays:
+        base = v
+        while isinstance(base.base, np.ndarray):
+            base = base.base
+        if id(base) in seen:
+            continue
+        seen.add(id(base))
+        total += base.nbytes
+    return total
+
+
 def memory_per_million(n=200000, clumps=False):
-    """Bytes of engine arrays per sphere (and per grain) measured on a loose random set."""
+    """Bytes of engine arrays per sphere (and per grain) measured on a loose lattice: n spheres,
+    or with `clumps` n/5 five-sphere 6.6 x 2.2 mm grains (lying along x, 6.9 x 2.3 x 2.3 mm
+    cells: side neighbours within the skin, as in a packed bed)."""
     from ricedem import Simulation
     from ricedem.scene import scene_from_dict
     rng = np.random.default_rng(1)
-    L = (n * (2.4e-3) ** 3) ** (1 / 3)
-    g = int(round(n ** (1 / 3))) + 1
-    xs = (np.arange(g) + 0.5) * 2.4e-3
-    P = np.stack(np.meshgrid(xs, xs, xs, indexing="ij"), -1).reshape(-1, 3)[:n]
-    P = P + rng.uniform(-1e-4, 1e-4, P.shape) - [0, 0, 2.3e-3 * 0.03]
     mats = [{"name": "rice", "density": RHO, "shear_modulus": 1.0e6, "poisson": 0.25}]
     inter = [{"pair": ["rice", "rice"], "restitution": 0.68, "static_friction": 0.15, "rolling_friction": 0.01}]
-    parts = [{"material": "rice", "radius": RP, "position": p.tolist()} for p in P]
     raw = {"simulation": {"dt": DT, "effects": ["hertz_mindlin", "coulomb_friction", "rolling_friction_cdt"],
-                          "gravity": [0, 0, 0]}, "materials": mats, "interactions": inter, "particles": parts}
+                          "gravity": [0, 0, 0], "skin": 0.00044}, "materials": mats, "interactions": inter}
+    if clumps:
+        ng = n // 5
+        cell = np.array([6.9e-3, 2.3e-3, 2.3e-3])
+        g = int(round((ng / 4) ** (1 / 3)))
+        idx = np.stack(np.meshgrid(np.arange(4 * g), np.arange(g + 2), np.arange(g + 2), indexing="ij"), -1)
+        P = ((idx.reshape(-1, 3)[:ng] + 0.5) * cell) + rng.uniform(-1e-4, 1e-4, (ng, 3))
+        raw["templates"] = [{"name": "rice", "type": "ellipsoid", "long": 6.6e-3, "short": 2.2e-3, "n_spheres": 5}]
+        raw["particles"] = [{"material": "rice", "template": "rice", "position": q.tolist()} for q in P]
+    else:
+        g = int(round(n ** (1 / 3))) + 1
+        xs = (np.arange(g) + 0.5) * 2.4e-3
+        P = np.stack(np.meshgrid(xs, xs, xs, indexing="ij"), -1).reshape(-1, 3)[:n]
+        P = P + rng.uniform(-1e-4, 1e-4, P.shape) - [0, 0, 2.3e-3 * 0.03]
+        raw["particles"] = [{"material": "rice", "radius": RP, "position": q.tolist()} for q in P]
     sim = Simulation(scene_from_dict(raw, name="mem"))
     sim.step(2)
-    total = 0
-    for k, v in vars(sim).items():
-        if isinstance(v, np.ndarray):
-            total += v.nbytes
-    per_sphere = total / n
-    pairs = len(sim.pi) / n
-    return {"N": n, "engine_bytes_per_sphere": per_sphere, "pairs_per_sphere": pairs,
-            "GB_per_million_spheres": per_sphere * 1e6 / 1e9,
-            "note": "engine arrays incl. neighbour lists and contact history (lattice 2.4 mm, skin 0.44 mm)"}
+    sim._force_rebuild = True
+    sim.step(1)                      # a second rebuild fills the other half of the list pools
+    total = engine_bytes(sim)
+    S = sim.S
+    out = {"N_spheres": S, "N_bodies": sim.B, "engine_bytes_per_sphere": total / S,
+           "pairs_per_sphere": len(sim.pi) / S, "GB_per_million_spheres": total / S * 1e6 / 1e9,
+           "note": "all engine arrays incl. pools, neighbour lists and contact history (skin 0.44 mm)"}
+    if clumps:
+        out["GB_per_million_grains"] = total / sim.B * 1e6 / 1e9
+    return out
 
 
 def run_liggghts(n, nproc, steps, spinup):
@@ -294,7 +322,7 @@ def main(argv=None):
     ap.add_argument("--spinup", type=int, default=1000)
     ap.add_argument("--settle", type=int, default=4000)
     ap.add_argument("--clumps", type=int, default=0, help="also run a drum of this many 5-sphere grains")
-    ap.add_argument("--memory", action="store_true", help="measure bytes per sphere (200k spheres)")
+    ap.add_argument("--memory", action="store_true", help="measure engine bytes per sphere: 200k spheres and 40k five-sphere grains")
     ap.add_argument("--liggghts", action="store_true", help="run the LIGGGHTS peer too (run.sh)")
     ap.add_argument("--liggghts-data", default=None, help="start from the peer's settled bed "
                     "(e.g. /tmp/liggghts_drum/drum_N10000.data, written by run.sh)")
@@ -316,7 +344,7 @@ def main(argv=None):
                             r["ratio_vs_liggghts_measured"] = (r["particle_steps_per_s"] / p) if p else None
         if a.clumps:
             rows += bench_clumps(a.clumps, a.threads, a.steps, a.spinup, a.settle, Path(td))
-    mem = memory_per_million() if a.memory else None
+    mem = {"spheres": memory_per_million(), "clumps": memory_per_million(clumps=True)} if a.memory else None
     print(f"{'scene':26s} {'N':>7s} {'thr':>3s} {'psps':>10s} {'vs LIGGGHTS ref':>15s} {'Z/2':>5s} {'wall s':>7s}")
     for r in rows:
         ps = r.get("particle_steps_per_s") or r.get("grain_steps_per_s")
@@ -334,8 +362,12 @@ def main(argv=None):
         if (n, 1) in by and (n, 2) in by:
             print(f"N={n}: 2 threads / 1 thread = {by[(n, 2)] / by[(n, 1)]:.2f}")
     if mem:
-        print(f"memory: {mem['engine_bytes_per_sphere']:.0f} B/sphere -> {mem['GB_per_million_spheres']:.2f} GB "
-              f"per million spheres ({mem['pairs_per_sphere']:.1f} listed pairs/sphere)")
+        m = mem["spheres"]
+        print(f"memory, {m['N_spheres']} spheres: {m['engine_bytes_per_sphere']:.0f} B/sphere -> "
+              f"{m['GB_per_million_spheres']:.2f} GB per million spheres ({m['pairs_per_sphere']:.1f} listed pairs/sphere)")
+        m = mem["clumps"]
+        print(f"memory, {m['N_bodies']} five-sphere grains: {m['engine_bytes_per_sphere']:.0f} B/sphere -> "
+              f"{m['GB_per_million_grains']:.2f} GB per million grains ({m['pairs_per_sphere']:.1f} listed pairs/sphere)")
     if a.json:
         Path(a.json).write_text(json.dumps({"rows": rows, "memory": mem}, indent=2))
 
