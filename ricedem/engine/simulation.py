@@ -1007,9 +1007,8 @@ class Simulation:
         sample_every = max(1, int(sample_every))
         bar = None
         if progress:
-            from tqdm import tqdm
-            bar = tqdm(total=nsteps, unit="step", dynamic_ncols=True, mininterval=0.5,
-                       bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}] {postfix}")
+            from .progress import make_progress
+            bar = make_progress(nsteps)       # a bar on a terminal, plain lines in a log
         ck_steps = int(round(checkpoint_every / self.dt)) if checkpoint_every else 0
         fr_steps = int(round(frame_every / self.dt)) if frame_every else 0
         numba.set_num_threads(self.threads)
@@ -1041,9 +1040,9 @@ class Simulation:
                                         and time.perf_counter() - last_bar > 0.5):
                     last_bar = time.perf_counter()
                     el = last_bar - t0
+                    bar.set_postfix_str(f"t={self.t:.4g}s {self.n_active * (k + 1) / max(el, 1e-9):.3g} particle-steps/s")
                     bar.update(k + 1 - last_upd)
                     last_upd = k + 1
-                    bar.set_postfix_str(f"t={self.t:.4g}s {self.n_active * (k + 1) / max(el, 1e-9):.3g} particle-steps/s")
         finally:
             self.wall_clock += time.perf_counter() - t0
             if bar is not None:

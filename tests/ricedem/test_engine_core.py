@@ -347,3 +347,24 @@ def test_process_pool_after_parallel_kernels_in_the_parent():
     assert sorted(got) == [1, 2]
     for s in (1, 2):
         assert np.array_equal(got[s], want[s])
+
+
+# ------------------------------------------------------------------ progress
+def test_progress_in_a_log_is_plain_lines():
+    """A tqdm bar in a file is one line of carriage returns; a log gets one line per interval."""
+    import io
+
+    from ricedem.engine.progress import LineProgress, make_progress
+    log = io.StringIO()
+    bar = make_progress(200, stream=log)
+    assert isinstance(bar, LineProgress)
+    bar.every = 0.0
+    for _ in range(4):
+        bar.set_postfix_str("t=0.1s 1e+06 particle-steps/s")    # the run loop sets it first
+        bar.update(50)
+    bar.close()
+    bar.close()                                          # closing twice writes one final line
+    lines = log.getvalue().splitlines()
+    assert "\r" not in log.getvalue() and len(lines) == 5
+    assert lines[0].startswith("ricedem:  25.0 % 50/200 steps,") and lines[0].endswith("particle-steps/s")
+    assert lines[-1].startswith("ricedem: 100.0 % 200/200 steps")
