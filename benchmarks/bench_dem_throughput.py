@@ -8,7 +8,8 @@ around the rotor, jiggled, settled (fewer steps than the peer's 20000: see --set
 --spinup untimed and --steps timed steps with the rotor turning. particle-steps/s = N x steps /
 wall time of the timed steps (the peer's definition).
 
-    python benchmarks/bench_dem_throughput.py --n 10000 --threads 1 2 [--clumps] [--json out.json]
+    python benchmarks/bench_dem_throughput.py --n 10000 --threads 1 2 [--clumps 6000] [--json out.json]
+    python benchmarks/bench_dem_throughput.py --n --memory      # memory only (spheres and grains)
     python benchmarks/bench_dem_throughput.py --liggghts     # also run the peer (if installed)
 """
 from __future__ import annotations
@@ -138,11 +139,49 @@ def build_scene(n, workdir: Path, rolling="rolling_friction_cdt", effects=None, 
     return scene_from_dict(raw, name=f"drum-N{n}")
 
 
+GRAIN_L, GRAIN_D = 6.6e-3, 2.2e-3
+
+
+def grain_sites(n):
+    """Centres of n standing 6.6 x 2.2 mm grains (long axis vertical): a hexagonal lattice of
+    columns 2.35 mm apart in the annulus around the rotor (the sphere drum's exclusions, for
+    the grain's 1.1 mm radius), layers 6.9 mm apart. The bed starts packed, so it needs no
+    long fall and settling: random insertion of elongated grains jams at about 20 % of the
+    volume (1232 grains in the 10 cm drum), far below a bed."""
+    s = 0.00235
+    gap = 0.0001
+    rg = GRAIN_D / 2
+    rin = R_SCREEN - rg - gap
+    rhub, rib1, wx = 0.008 + rg + gap, 0.013 + rg + gap, 0.002 + rg + gap
+    bar0, wb = 0.017 - rg - gap, 0.0015 + rg + gap
+    cols = []
+    for j in range(-12, 13):
+        for i in range(-12, 13):
+            x = (i + 0.5 * (j % 2)) * s
+            y = j * s * math.sqrt(3) / 2
+            r = math.hypot(x, y)
+            if r > rin or r < rhub:
+                continue
+            if (abs(y) < wx and abs(x) < rib1) or (abs(x) < wx and abs(y) < rib1):
+                continue
+            if (abs(y) < wb and abs(x) > bar0) or (abs(x) < wb and abs(y) > bar0):
+                continue
+            cols.append((x, y))
+    cols = np.array(cols)
+    layers = -(-n // len(cols))
+    z = GRAIN_L / 2 + gap + np.arange(layers) * (GRAIN_L + 0.0003)
+    pts = np.array([(x, y, zz) for zz in z for x, y in cols])[:n]
+    return pts, float(z[-1] + GRAIN_L / 2)
+
+
 def build_clump_scene(n_grains, workdir: Path):
-    """The same drum filled with n_grains 6.6 x 2.2 mm 5-sphere grains (random insertion in a
-    10 cm tall drum, then settling under gravity)."""
+    """The same drum holding n_grains 6.6 x 2.2 mm 5-sphere grains, started standing on a
+    lattice (`grain_sites`; the drum is made taller when they need it), each tipping over at
+    30 rad/s in a random direction, and settled under gravity into a random bed
+    (--settle-clumps steps) before the rotor starts."""
     from ricedem.scene import scene_from_dict
-    H = 0.10
+    pts, top = grain_sites(n_grains)
+    H = max(0.10, top + 0.005)
     rotor, bars = workdir / "rotor.stl", workdir / "bars.stl"
     subprocess.run([sys.executable, str(PEER / "gen_rotor.py"), repr(H), str(rotor), str(bars)],
                    check=True, stdout=subprocess.DEVNULL)
@@ -150,9 +189,15 @@ def build_clump_scene(n_grains, workdir: Path):
             {"name": "wall", "density": 7800.0, "youngs_modulus": 1.82e9, "poisson": 0.30}]
     inter = [{"pair": ["rice", "rice"], "restitution": 0.68, "static_friction": 0.15, "rolling_friction": 0.01},
              {"pair": ["rice", "wall"], "restitution": 0.68, "static_friction": 0.10, "rolling_friction": 0.01}]
-    tm = [{"name": "rice", "type": "ellipsoid", "long": 6.6e-3, "short": 2.2e-3, "n_spheres": 5}]
-    fac = [{"template": "rice", "material": "rice", "count": n_grains, "max_tries": 400,
-            "region": {"type": "cylinder", "center": [0, 0], "radius": 0.0195, "z": [0.001, H - 0.001]}}]
+    tm = [{"name": "rice", "type": "ellipsoid", "long": GRAIN_L, "short": GRAIN_D, "n_spheres": 5}]
+    # the template's long axis is x: a quarter turn about y stands it up
+    q = [math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0]
+    # each grain starts tipping in a random direction, so the columns fall into a random bed
+    rng = np.random.default_rng(7)
+    phi = rng.uniform(0, 2 * math.pi, len(pts))
+    w = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], 1) * 30.0
+    parts = [{"template": "rice", "material": "rice", "position": p.tolist(), "orientation": q,
+              "angular_velocity": wi.tolist()} for p, wi in zip(pts, w)]
     walls = [{"type": "cylinder", "name": "screen", "material": "wall", "radius": R_SCREEN, "side": "inside"},
              {"type": "plane", "name": "floor", "material": "wall", "point": [0, 0, 0], "normal": [0, 0, 1]},
              {"type": "plane", "name": "lid", "material": "wall", "point": [0, 0, H], "normal": [0, 0, -1]},
@@ -162,8 +207,10 @@ def build_clump_scene(n_grains, workdir: Path):
              {"type": "mesh", "name": "bars", "material": "wall", "file": str(bars)}]
     raw = {"simulation": {"dt": DT, "effects": ["hertz_mindlin", "coulomb_friction", "rolling_friction_cdt", "gravity"],
                           "gravity": [0, 0, -9.81], "skin": 0.00044, "on_leave": "remove", "sort_every": 1000,
+                          # as the mill scene: a rib sinks soft rice's 0.66 mm end spheres deep
+                          "max_overlap_fraction": 1.0,
                           "domain": {"min": [-0.0205, -0.0205, -0.0005], "max": [0.0205, 0.0205, H + 0.0005]}},
-           "materials": mats, "interactions": inter, "templates": tm, "factories": fac, "walls": walls}
+           "materials": mats, "interactions": inter, "templates": tm, "particles": parts, "walls": walls}
     return scene_from_dict(raw, name=f"drum-clumps-{n_grains}")
 
 
@@ -220,7 +267,7 @@ def bench_spheres(n, threads, steps, spinup, settle, workdir, data=None):
 def bench_clumps(n_grains, threads, steps, spinup, settle, workdir):
     from ricedem import Simulation
     sc = build_clump_scene(n_grains, workdir)
-    sim0 = Simulation(sc, threads=1)
+    sim0 = Simulation(sc)                                # settling on all cores
     _insert_rotor_exclusion(sim0)
     sim0.step(settle)
     state = sim0.snapshot()
@@ -322,6 +369,7 @@ def main(argv=None):
     ap.add_argument("--spinup", type=int, default=1000)
     ap.add_argument("--settle", type=int, default=4000)
     ap.add_argument("--clumps", type=int, default=0, help="also run a drum of this many 5-sphere grains")
+    ap.add_argument("--settle-clumps", type=int, default=20000, help="settling steps of the clump drum")
     ap.add_argument("--memory", action="store_true", help="measure engine bytes per sphere: 200k spheres and 40k five-sphere grains")
     ap.add_argument("--liggghts", action="store_true", help="run the LIGGGHTS peer too (run.sh)")
     ap.add_argument("--liggghts-data", default=None, help="start from the peer's settled bed "
@@ -343,7 +391,7 @@ def main(argv=None):
                             r["liggghts_measured_psps"] = p
                             r["ratio_vs_liggghts_measured"] = (r["particle_steps_per_s"] / p) if p else None
         if a.clumps:
-            rows += bench_clumps(a.clumps, a.threads, a.steps, a.spinup, a.settle, Path(td))
+            rows += bench_clumps(a.clumps, a.threads, a.steps, a.spinup, a.settle_clumps, Path(td))
     mem = {"spheres": memory_per_million(), "clumps": memory_per_million(clumps=True)} if a.memory else None
     print(f"{'scene':26s} {'N':>7s} {'thr':>3s} {'psps':>10s} {'vs LIGGGHTS ref':>15s} {'Z/2':>5s} {'wall s':>7s}")
     for r in rows:
