@@ -166,8 +166,10 @@ class Simulation:
             self._wall_state_ref[:] = self._wall_state
         else:
             self._insert_due(initial=True)
-        # small systems run faster on one thread (thread wake-up costs more than the work)
-        self.threads = self._threads_req or (1 if self.S < 4000 else numba.config.NUMBA_NUM_THREADS)
+        # small systems run faster on one thread (starting the parallel regions costs more than
+        # the work). With OpenMP the crossover on 2 cores is 500-1000 spheres (docs/performance.md;
+        # it was 4000 with TBB's slower start)
+        self.threads = self._threads_req or (1 if self.S < 1000 else numba.config.NUMBA_NUM_THREADS)
         self.state = State(self)
         self.spheres = Spheres(self)
         self._last_good = self.light_snapshot()
