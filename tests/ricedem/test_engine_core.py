@@ -368,3 +368,22 @@ def test_progress_in_a_log_is_plain_lines():
     assert "\r" not in log.getvalue() and len(lines) == 5
     assert lines[0].startswith("ricedem:  25.0 % 50/200 steps,") and lines[0].endswith("particle-steps/s")
     assert lines[-1].startswith("ricedem: 100.0 % 200/200 steps")
+
+
+def test_motion_changed_between_steps_takes_effect():
+    """_update_walls caches each motion's constants; a caller that changes rpm or start in the
+    scene between steps (as the benchmarks do) must still get the new motion."""
+    drum = {"type": "cylinder", "name": "drum", "material": "steel", "point": [0, 0, 0],
+            "axis": [0, 0, 1], "radius": 0.02, "side": "inside",
+            "motion": {"type": "rotate", "axis": [0, 0, 1], "point": [0, 0, 0], "rpm": 60.0}}
+    sim = Simulation(make_scene([sphere([0.0, 0.0, 0.0])], [drum], gravity=(0, 0, 0), dt=1e-5,
+                                extra_sim={"domain": {"min": [-0.03] * 3, "max": [0.03] * 3}}))
+    sim.step(10)
+    assert sim.wall_om[0, 2] == pytest.approx(2 * math.pi)
+    mot = sim.scene.data["walls"][0]["motion"]
+    mot["rpm"] = 120.0
+    sim.step(1)
+    assert sim.wall_om[0, 2] == pytest.approx(4 * math.pi)
+    mot["start"] = 1.0                                  # not started yet: at rest, angle 0
+    sim.step(1)
+    assert sim.wall_om[0, 2] == 0.0 and sim._wall_state[0, 0] == 0.0
