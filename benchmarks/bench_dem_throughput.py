@@ -37,14 +37,26 @@ R_SCREEN = 0.020
 LIGGGHTS_REF = {(10000, 1): 2.03e6, (10000, 2): 2.99e6, (30000, 1): 1.74e6, (30000, 2): 2.57e6}
 
 
+def fits_around_rotor(x, y, rp, gap=0.0001):
+    """Whether a sphere (or a vertical grain) of radius rp centred at (x, y) lies clear of the
+    rotor (hub 8 mm, ribs to 13 mm, 4 mm wide), the four bars (from 17 mm, 3 mm wide) and the
+    screen, with `gap` to spare: the exclusions of drum.in."""
+    r = math.hypot(x, y)
+    if r > R_SCREEN - rp - gap or r < 0.008 + rp + gap:
+        return False
+    rib1, wx = 0.013 + rp + gap, 0.002 + rp + gap
+    if (abs(y) < wx and abs(x) < rib1) or (abs(x) < wx and abs(y) < rib1):
+        return False
+    bar0, wb = 0.017 - rp - gap, 0.0015 + rp + gap
+    if (abs(y) < wb and abs(x) > bar0) or (abs(x) < wb and abs(y) > bar0):
+        return False
+    return True
+
+
 def fcc_sites(n):
     """fcc lattice sites (nn distance 2.35 mm) in the annulus around the rotor, as drum.in."""
     s = 0.00235
     a = s * math.sqrt(2)
-    gap = 0.0001
-    rin = R_SCREEN - RP - gap
-    rhub, rib1, wx = 0.008 + RP + gap, 0.013 + RP + gap, 0.002 + RP + gap
-    bar0, wb = 0.017 - RP - gap, 0.0015 + RP + gap
     basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]]) * a
     pts = []
     k = 0
@@ -54,15 +66,8 @@ def fcc_sites(n):
             for j in range(-12, 13):
                 for b in basis:
                     p = np.array([i * a + 0.25 * a, j * a + 0.25 * a, z0]) + b
-                    x, y, z = p
-                    r = math.hypot(x, y)
-                    if r > rin or r < rhub:
-                        continue
-                    if (abs(y) < wx and abs(x) < rib1) or (abs(x) < wx and abs(y) < rib1):
-                        continue
-                    if (abs(y) < wb and abs(x) > bar0) or (abs(x) < wb and abs(y) > bar0):
-                        continue
-                    pts.append(p)
+                    if fits_around_rotor(p[0], p[1], RP):
+                        pts.append(p)
         k += 1
     pts = np.array(pts)
     pts = pts[np.lexsort((pts[:, 1], pts[:, 0], pts[:, 2]))][:n]
@@ -150,23 +155,13 @@ def grain_sites(n):
     volume (1232 grains in the 10 cm drum), far below a bed."""
     s = 0.00235
     gap = 0.0001
-    rg = GRAIN_D / 2
-    rin = R_SCREEN - rg - gap
-    rhub, rib1, wx = 0.008 + rg + gap, 0.013 + rg + gap, 0.002 + rg + gap
-    bar0, wb = 0.017 - rg - gap, 0.0015 + rg + gap
     cols = []
     for j in range(-12, 13):
         for i in range(-12, 13):
             x = (i + 0.5 * (j % 2)) * s
             y = j * s * math.sqrt(3) / 2
-            r = math.hypot(x, y)
-            if r > rin or r < rhub:
-                continue
-            if (abs(y) < wx and abs(x) < rib1) or (abs(x) < wx and abs(y) < rib1):
-                continue
-            if (abs(y) < wb and abs(x) > bar0) or (abs(x) < wb and abs(y) > bar0):
-                continue
-            cols.append((x, y))
+            if fits_around_rotor(x, y, GRAIN_D / 2, gap):
+                cols.append((x, y))
     cols = np.array(cols)
     layers = -(-n // len(cols))
     z = GRAIN_L / 2 + gap + np.arange(layers) * (GRAIN_L + 0.0003)
@@ -214,18 +209,6 @@ def build_clump_scene(n_grains, workdir: Path):
     return scene_from_dict(raw, name=f"drum-clumps-{n_grains}")
 
 
-def _insert_rotor_exclusion(sim):
-    """Grains the random factory put inside the rotor/bars are removed before settling."""
-    x, y = sim.spos[:, 0], sim.spos[:, 1]
-    r = np.hypot(x, y)
-    bad_s = (r < 0.008 + sim.srad) | ((np.abs(y) < 0.002 + sim.srad) & (np.abs(x) < 0.013 + sim.srad)) \
-        | ((np.abs(x) < 0.002 + sim.srad) & (np.abs(y) < 0.013 + sim.srad)) \
-        | ((np.abs(y) < 0.0015 + sim.srad) & (np.abs(x) > 0.017 - sim.srad)) \
-        | ((np.abs(x) < 0.0015 + sim.srad) & (np.abs(y) > 0.017 - sim.srad))
-    bad_b = np.unique(sim.sbody[bad_s & sim.active[sim.sbody]])
-    sim.remove(bad_b)
-
-
 def time_run(sim, steps, spinup, rpm=600.0):
     """Start the rotor, spin up, then time `steps` steps; returns (psps, wall, contacts/particle)."""
     for w in sim.scene.data["walls"]:
@@ -268,7 +251,6 @@ def bench_clumps(n_grains, threads, steps, spinup, settle, workdir):
     from ricedem import Simulation
     sc = build_clump_scene(n_grains, workdir)
     sim0 = Simulation(sc)                                # settling on all cores
-    _insert_rotor_exclusion(sim0)
     sim0.step(settle)
     state = sim0.snapshot()
     out = []
