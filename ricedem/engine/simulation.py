@@ -10,7 +10,7 @@ import numba
 import numpy as np
 
 from ..contact.params import pair_table, rayleigh_time
-from ..geometry import TriMesh
+from ..geometry import TriMesh, rotation_matrix
 from ..particles import ellipsoid_template, sphere_template, spheres_template
 from ..scene import Scene, SceneError
 from . import kernels as K
@@ -423,7 +423,7 @@ class Simulation:
                         self.wall_om[i] = 0.0
                     self.wall_pt[i] = c
                     if ang != 0.0:
-                        R = _rot_u(u, ang)
+                        R = rotation_matrix(u, ang)
                     self.wall_vel[i] = 0.0
                 else:
                     off = vel * tau
@@ -1170,17 +1170,6 @@ def scene_template(t: dict):
 
 _ZERO3 = np.zeros(3)      # shared constants of _update_walls: never written to
 _EYE3 = np.eye(3)
-
-
-def _rot_u(u, ang):
-    """Rotation matrix by `ang` (rad) about the unit axis u = (x, y, z) (Rodrigues)."""
-    x, y, z = u
-    cs = math.cos(ang)
-    sn = math.sin(ang)
-    C = 1.0 - cs
-    return np.array([[cs + x * x * C, x * y * C - z * sn, x * z * C + y * sn],
-                     [y * x * C + z * sn, cs + y * y * C, y * z * C - x * sn],
-                     [z * x * C - y * sn, z * y * C + x * sn, cs + z * z * C]])
 
 
 def _scratch_width(seen: int, width: int) -> int:

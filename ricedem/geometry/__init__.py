@@ -5,6 +5,7 @@ shared edge or vertex from two different ones (needed to avoid double-counting c
 """
 from __future__ import annotations
 
+import math
 import struct
 from pathlib import Path
 
@@ -14,11 +15,12 @@ __all__ = ["TriMesh", "rotation_matrix"]
 
 
 def rotation_matrix(axis, angle: float) -> np.ndarray:
-    """Rotation matrix for a right-handed rotation by `angle` (rad) about `axis`."""
-    a = np.asarray(axis, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    x, y, z = a
-    c, s = np.cos(angle), np.sin(angle)
+    """Rotation matrix for a right-handed rotation by `angle` (rad) about `axis` (Rodrigues).
+    Scalar math throughout: the engine calls it for every rotating wall at every step."""
+    x, y, z = (float(v) for v in axis)
+    n = math.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    c, s = math.cos(angle), math.sin(angle)
     C = 1.0 - c
     return np.array([
         [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
