@@ -441,8 +441,7 @@ class Simulation:
                 if R is not None:
                     g[0:3] = R @ (g0[0:3] - c) + c
                     g[3:6] = R @ g0[3:6]
-                if off is not _ZERO3:
-                    g[0:3] += off
+                g[0:3] += off
             elif typ == "mesh" and (mot or not self._mesh_placed):
                 NB.move_mesh(self.tri_v0, self.tri_n0, int(self.tri_offset[i]), int(self.tri_offset[i + 1]),
                              _EYE3 if R is None else R, c, off, self.tri_v, self.tri_n)
@@ -546,16 +545,21 @@ class Simulation:
         self._alloc_pair_out(0)
         self._alloc_wall_out(0)
 
-    def _pooled(self, name, n, tail=(), dtype=np.float64):
-        """A length-n view of a reusable buffer (grown by 25 % when too small). The per-contact
-        outputs are rewritten by the force kernels before anything reads them, so they need no
-        zeroing; reusing them saves the allocation and page faults at every list rebuild."""
+    def _pooled(self, name, n, tail=(), dtype=np.float64, fill=None):
+        """A length-n view of a reusable buffer (grown by 25 % when too small, reallocated when
+        its row shape or dtype changes); `fill` sets the view's values. The per-contact outputs
+        and the rebuild's lists and scratch rows all come from here: allocating them afresh
+        page-faulted megabytes at every list rebuild. Outputs are rewritten by the force kernels
+        before anything reads them, so reuse needs no zeroing."""
         pool = self.__dict__.setdefault("_pool", {})
         a = pool.get(name)
-        if a is None or a.shape[0] < n:
+        if a is None or a.shape[0] < n or a.shape[1:] != tuple(tail) or a.dtype != dtype:
             a = np.zeros((int(n * 1.25) + 16,) + tuple(tail), dtype)
             pool[name] = a
-        return a[:n]
+        v = a[:n]
+        if fill is not None:
+            v[...] = fill
+        return v
 
     def _alloc_pair_out(self, P):
         # one 64-byte row per pair (kernels.PF_*): the second sphere of a pair reads it back
@@ -592,49 +596,36 @@ class Simulation:
         self.wcp = self._pooled("wcp", n, (3,))
         self.wnrm = self._pooled("wnrm", n, (3,))
 
-    def _scratch(self, name, n, tail=(), dtype=np.float64, fill=None):
-        """Length-n view of a reusable rebuild buffer: as `_pooled`, but reallocated also when
-        its row shape or dtype changes; `fill` sets the view's values."""
-        pool = self.__dict__.setdefault("_pool", {})
-        a = pool.get(name)
-        if a is None or a.shape[0] < n or a.shape[1:] != tuple(tail) or a.dtype != dtype:
-            a = np.empty((int(n * 1.25) + 16,) + tuple(tail), dtype)
-            pool[name] = a
-        v = a[:n]
-        if fill is not None:
-            v[...] = fill
-        return v
-
     def _listbuf(self, name, n, tail=(), dtype=np.int64):
         """The neighbour lists a rebuild makes are double-buffered: the old lists are read
         (history transfer) while the new ones are written, and the next rebuild writes over the
         older pair. Arrays a list ever took from elsewhere (restore, reorder) are not pooled."""
-        return self._scratch(f"{name}#{self.n_rebuilds & 1}", n, tail, dtype)
+        return self._pooled(f"{name}#{self.n_rebuilds & 1}", n, tail, dtype)
 
     # ------------------------------------------------------------------ lists
     def _rebuild(self):
         """New pair and wall-candidate lists. Every array of size S or P comes from a pool (see
-        `_scratch`, `_listbuf`): allocating them afresh page-faulted megabytes per rebuild,
+        `_pooled`, `_listbuf`): allocating them afresh page-faulted megabytes per rebuild,
         which showed as a sixth of a mill run's CPU time spent in the kernel."""
         if self.sort_every and self.step_count - self._last_sort_step >= self.sort_every:
             self._sort_bodies()
         S = self.S
         sact = self.active[self.sbody]
         nx, ny, nz = self.nc
-        cell = self._scratch("cell", S, (), np.int64)
-        cstart = self._scratch("cstart", nx * ny * nz + 1, (), np.int64)
-        order = self._scratch("order", S, (), np.int64)
+        cell = self._pooled("cell", S, (), np.int64)
+        cstart = self._pooled("cstart", nx * ny * nz + 1, (), np.int64)
+        order = self._pooled("order", S, (), np.int64)
         no = int(NB.cell_sort(self.spos, sact, self.lo, self.inv_h, nx, ny, nz, cell, cstart, order))
         order = order[:no]
-        counts = self._scratch("counts", S, (), np.int64, fill=0)
-        ps = self._scratch("ps", no, (3,))
-        rs = self._scratch("rs", no)
-        bs = self._scratch("bs", no, (), np.int64)
+        counts = self._pooled("counts", S, (), np.int64, fill=0)
+        ps = self._pooled("ps", no, (3,))
+        rs = self._pooled("rs", no)
+        bs = self._pooled("bs", no, (), np.int64)
         NB.gather_sorted(order, self.spos, self.srad, self.sbody, ps, rs, bs)
         dummy = np.zeros(0, np.int64)
         nobuf = np.zeros((0, 1), np.int32)
         # one pass into fixed-width scratch rows; the second (fill) pass only when a row overflowed
-        buf = self._scratch("pair_rows", S, (self._pair_width,), np.int32)
+        buf = self._pooled("pair_rows", S, (self._pair_width,), np.int32)
         NB.scan_pairs(False, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
                       dummy, dummy, dummy, buf)
         pstart = self._listbuf("pstart", S + 1)
@@ -675,10 +666,10 @@ class Simulation:
             else:
                 tcstart = np.zeros(nx * ny * nz + 1, np.int64)
                 tclist = np.zeros(0, np.int64)
-            wc = self._scratch("wcounts", S, (), np.int64)      # written for every sphere
+            wc = self._pooled("wcounts", S, (), np.int64)      # written for every sphere
             dummy_i = np.zeros(0, np.int64)
-            bw = self._scratch("wall_rows", S, (self._wall_width,), np.int64)
-            be = self._scratch("elem_rows", S, (self._wall_width,), np.int64)
+            bw = self._pooled("wall_rows", S, (self._wall_width,), np.int64)
+            be = self._pooled("elem_rows", S, (self._wall_width,), np.int64)
             NB.wall_candidates(False, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
                                self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
                                self.wstart, dummy_i, dummy_i, wc, self.tri_wall, bw, be)
