@@ -6,9 +6,13 @@ from functools import lru_cache
 
 import numpy as np
 
-# columns of the pair table
-E_STAR, G_STAR, BETA, MU, MU_R, REST = range(6)
-NCOL = 6
+# columns of the pair table. GAM_N and GAM_T are the dashpot prefactors with the modulus
+# factored out of the square root: -2 sqrt(5/6) beta sqrt(2 E*) and -2 sqrt(5/6) beta sqrt(8 G*),
+# so that gamma_n = GAM_N sqrt(sqrt(R* d) m*) and gamma_t = GAM_T sqrt(sqrt(R* d) m*) share one
+# square root per contact (contact/hertz.py, contact/tangential.py).
+E_STAR, G_STAR, BETA, MU, MU_R, REST, GAM_N, GAM_T = range(8)
+NCOL = 8
+SQRT_5_6 = math.sqrt(5.0 / 6.0)
 
 
 def beta_from_e(e: float) -> float:
@@ -80,7 +84,9 @@ def pair_table(materials, interactions, attract=True):
         Gs = effective_G(ma["G"], ma["nu"], mb["G"], mb["nu"])
         e = float(it["restitution"])
         beta = beta_from_e(e) if attract else beta_no_attraction(e)
-        row = np.array([Es, Gs, beta, it["static_friction"], it["rolling_friction"], e])
+        gn = -2.0 * SQRT_5_6 * beta * math.sqrt(2.0 * Es)
+        gt = -2.0 * SQRT_5_6 * beta * math.sqrt(8.0 * Gs)
+        row = np.array([Es, Gs, beta, it["static_friction"], it["rolling_friction"], e, gn, gt])
         tab[a, b] = row
         tab[b, a] = row
     return tab

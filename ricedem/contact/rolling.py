@@ -27,8 +27,11 @@ def rolling_torque(wx, wy, wz, nx, ny, nz, mag, dt, inv_ii, inv_ij):
     w = math.sqrt(wx * wx + wy * wy + wz * wz)
     if w <= 0.0 or mag <= 0.0:
         return 0.0, 0.0, 0.0
-    lim = w / (dt * (inv_ii + inv_ij))
-    if mag > lim:
-        mag = lim
-    s = -mag / w
+    # limited when mag > lim = w / (dt (1/I_i + 1/I_j)); then T = -lim w_hat = -w / (dt (...)),
+    # else T = -mag w_hat: one division either way
+    c = dt * (inv_ii + inv_ij)
+    if mag * c > w:
+        s = -1.0 / c
+    else:
+        s = -mag / w
     return s * wx, s * wy, s * wz

@@ -9,17 +9,18 @@ total tangential force as EDEM and the seed's Eq. (2) do; LIGGGHTS caps only the
 which lets the dashpot push |F_t| above mu |F_n| at the onset of a fast sliding contact.
 Returns the tangential force on body i (the one whose velocity is v_t relative to j) and the
 new history; v_t is the velocity of i relative to j at the contact point.
+
+As in hertz.py the kernel passes sq = sqrt(R* d) and sm = sqrt(sq m*), so S_t = 8 G* sq and
+gamma_t = gam_t sm with gam_t = -2 sqrt(5/6) beta sqrt(8 G*) from the pair table (params.GAM_T).
 """
 import math
 
 from numba import njit
 
-SQRT_5_6 = math.sqrt(5.0 / 6.0)
-
 
 @njit(inline="always", cache=True)
-def tangential_force(h0, h1, h2, nx, ny, nz, vtx, vty, vtz, dt, Gstar, Rstar, delta, mstar,
-                     beta, mu, fn, cap):
+def tangential_force(h0, h1, h2, nx, ny, nz, vtx, vty, vtz, dt, Gstar, sq, sm, gam_t, mu, fn,
+                     cap):
     # rotate the stored displacement into the current tangent plane, keep its length
     hn = h0 * nx + h1 * ny + h2 * nz
     old2 = h0 * h0 + h1 * h1 + h2 * h2
@@ -35,8 +36,8 @@ def tangential_force(h0, h1, h2, nx, ny, nz, vtx, vty, vtz, dt, Gstar, Rstar, de
     h0 += vtx * dt
     h1 += vty * dt
     h2 += vtz * dt
-    kt = 8.0 * Gstar * math.sqrt(Rstar * delta)
-    gt = -2.0 * SQRT_5_6 * beta * math.sqrt(kt * mstar)
+    kt = 8.0 * Gstar * sq
+    gt = gam_t * sm
     fx = -kt * h0 - gt * vtx
     fy = -kt * h1 - gt * vty
     fz = -kt * h2 - gt * vtz

@@ -71,7 +71,7 @@ from ..contact.tangential import tangential_force
 _FM = {"contract", "arcp", "nsz"}
 
 # pair-table columns (see contact/params.py)
-_E, _G, _B, _MU, _MUR = 0, 1, 2, 3, 4
+_E, _G, _MU, _MUR, _GN, _GT = 0, 1, 3, 4, 6, 7
 
 # wall types and geometry columns
 W_PLANE, W_CYL, W_MESH = 0, 1, 2
@@ -80,20 +80,25 @@ W_PLANE, W_CYL, W_MESH = 0, 1, 2
 
 @njit(inline="always", cache=True)
 def _contact(tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, h0, h1, h2,
-             Estar, Gstar, beta, mu, mur, Rstar, mstar, arm_i, arm_j, inv_ii, inv_ij,
+             Estar, Gstar, gam_n, gam_t, mu, mur, Rstar, mstar, arm_i, arm_j, inv_ii, inv_ij,
              attract, dt):
-    """Force on i, new history, |F_n|, |v_t|, v_n, rolling torque on i and the j/i torque ratio."""
+    """Force on i, new history, |F_n|, |v_t|, v_n, rolling torque on i and the j/i torque ratio.
+
+    The two square roots that the normal and tangential terms share are taken here, once:
+    sq = sqrt(R* d) (both stiffnesses) and sm = sqrt(sq m*) (both dashpots)."""
     vn = vrx * nx + vry * ny + vrz * nz
     vtx = vrx - vn * nx
     vty = vry - vn * ny
     vtz = vrz - vn * nz
-    fn, fel = normal_force(delta, vn, Estar, Rstar, mstar, beta, attract)
+    sq = math.sqrt(Rstar * delta)
+    sm = math.sqrt(sq * mstar)
+    fn, fel = normal_force(delta, vn, Estar, sq, sm, gam_n, attract)
     fx = -fn * nx
     fy = -fn * ny
     fz = -fn * nz
     if tang:
         tx, ty, tz, h0, h1, h2 = tangential_force(h0, h1, h2, nx, ny, nz, vtx, vty, vtz, dt,
-                                                  Gstar, Rstar, delta, mstar, beta, mu, fn, cap)
+                                                  Gstar, sq, sm, gam_t, mu, fn, cap)
         fx += tx
         fy += ty
         fz += tz
@@ -113,126 +118,145 @@ def _contact(tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, h
     return fx, fy, fz, h0, h1, h2, max(fn, 0.0), vt, vn, rx, ry, rz, ratio
 
 
-# Per-pair output row, one 64-byte cache line (the array is 64-byte aligned), read back by the
-# second sphere of the pair in `sphere_forces`, whose pairs are scattered over the list:
-# (whether the pair touches is in the dense array povl, so that the many listed pairs that do
-# not touch cost no row at all)
-PF_F = 0            # 0-2: contact force on the row's sphere i (minus on j)
-PF_TJ = 3           # 3-5: torque on j
-PF_WEAR = 6         # F_n |v_t| (wear bookkeeping only)
-PF_WIDTH = 8        # (7: padding to the cache line)
+# Per-sphere accumulator row, one 64-byte cache line (the array is 64-byte aligned). The pair
+# kernel adds each pair's share for its second sphere j straight into j's row: newton's third
+# law, one force evaluation per pair, and no per-pair output array to write and read back.
+# Rows 0..S-1 belong to the spheres; rows S.. are "halo" rows (see `neighbors.scatter_plan`).
+AC_F = 0            # 0-2: force
+AC_T = 3            # 3-5: torque
+AC_OVL = 6          # deepest overlap / radius
+AC_WEAR = 7         # sum of F_n |v_t| over the sphere's pair contacts (wear bookkeeping only)
+AC_WIDTH = 8
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def pair_forces(tang, cap, roll, wear, pstart, pj, hist, spos, srad, sbody, smat, svel, bomega,
-                bmass, binvI, tab, attract, dt, pfj, povl, pfn, pvt, pvn, sF, sT, sovl, wear_pp_s):
-    """Pair contacts row by row: sphere i's own pairs (pstart[i]:pstart[i+1]) are summed into
-    sF, sT, sovl (and wear_pp_s) of i directly; what its partners j need goes to pfj[k]
-    (`sphere_forces` adds it). Writes slot i and rows k of i only: gather form."""
+def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spos, srad, sbody,
+                smat, svel, bomega, bmass, binvI, tab, attract, dt, acc, povl, pfn, pvt, pvn):
+    """Pair contacts, in chunks of rows. Chunk c owns rows i in cbound[c]:cbound[c + 1] and the
+    accumulator rows of those spheres, plus its own halo rows hbase[c]:hbase[c + 1] (after the
+    S sphere rows). Pair k of row i adds its force on i to acc[i] and its share for j to
+    acc[tgt[k]]: j's own row when j is in the chunk, else the chunk's halo row for j. So
+    chunks never write the same row, and the chunking depends on the lists only, not on the
+    thread count: the sums come out bitwise the same on any number of threads.
+    `sphere_forces` then adds the halo rows to their spheres."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
     S = pstart.shape[0] - 1
-    for i in prange(S):
-        sfx = 0.0
-        sfy = 0.0
-        sfz = 0.0
-        stx = 0.0
-        sty = 0.0
-        stz = 0.0
-        sov = 0.0
-        swp = 0.0
-        xi = spos[i, 0]
-        yi = spos[i, 1]
-        zi = spos[i, 2]
-        ri = srad[i]
-        bi = sbody[i]
-        for k in range(pstart[i], pstart[i + 1]):
-            j = pj[k]
-            dx = spos[j, 0] - xi
-            dy = spos[j, 1] - yi
-            dz = spos[j, 2] - zi
-            d2 = dx * dx + dy * dy + dz * dz
-            rj = srad[j]
-            rs = ri + rj
-            if d2 >= rs * rs or d2 == 0.0:
-                # not touching: reset the spring; pfj[k] is not read when povl[k] == 0
-                hist[k, 0] = 0.0
-                hist[k, 1] = 0.0
-                hist[k, 2] = 0.0
-                povl[k] = 0.0
-                continue
-            dist = math.sqrt(d2)
-            delta = rs - dist
-            nx = dx / dist
-            ny = dy / dist
-            nz = dz / dist
-            ai = ri - 0.5 * delta
-            aj = rj - 0.5 * delta
-            bj = sbody[j]
-            wix = bomega[bi, 0]
-            wiy = bomega[bi, 1]
-            wiz = bomega[bi, 2]
-            wjx = bomega[bj, 0]
-            wjy = bomega[bj, 1]
-            wjz = bomega[bj, 2]
-            # velocity of the contact point on i and on j (arm vectors +a_i n and -a_j n)
-            vix = svel[i, 0] + ai * (wiy * nz - wiz * ny)
-            viy = svel[i, 1] + ai * (wiz * nx - wix * nz)
-            viz = svel[i, 2] + ai * (wix * ny - wiy * nx)
-            vjx = svel[j, 0] - aj * (wjy * nz - wjz * ny)
-            vjy = svel[j, 1] - aj * (wjz * nx - wjx * nz)
-            vjz = svel[j, 2] - aj * (wjx * ny - wjy * nx)
-            mi = bmass[bi]
-            mj = bmass[bj]
-            mstar = mi * mj / (mi + mj)
-            Rstar = ri * rj / rs
-            a = smat[i]
-            b = smat[j]
-            fx, fy, fz, h0, h1, h2, fnm, vtm, vn, rx, ry, rz, ratio = _contact(
-                tang, cap, roll, delta, nx, ny, nz, vix - vjx, viy - vjy, viz - vjz,
-                wix - wjx, wiy - wjy, wiz - wjz, hist[k, 0], hist[k, 1], hist[k, 2],
-                tab[a, b, _E], tab[a, b, _G], tab[a, b, _B], tab[a, b, _MU], tab[a, b, _MUR],
-                Rstar, mstar, ai, aj, binvI[bi], binvI[bj], attract, dt)
-            hist[k, 0] = h0
-            hist[k, 1] = h1
-            hist[k, 2] = h2
-            # torque on i: (a_i n) x F_i ; on j: (-a_j n) x (-F_i) = a_j n x F_i
-            cx = ny * fz - nz * fy
-            cy = nz * fx - nx * fz
-            cz = nx * fy - ny * fx
-            ov = delta / min(ri, rj)
-            povl[k] = ov
-            pfj[k, PF_F] = fx
-            pfj[k, PF_F + 1] = fy
-            pfj[k, PF_F + 2] = fz
-            pfj[k, PF_TJ] = aj * cx - ratio * rx
-            pfj[k, PF_TJ + 1] = aj * cy - ratio * ry
-            pfj[k, PF_TJ + 2] = aj * cz - ratio * rz
-            sfx += fx
-            sfy += fy
-            sfz += fz
-            stx += ai * cx + rx
-            sty += ai * cy + ry
-            stz += ai * cz + rz
-            if ov > sov:
-                sov = ov
+    nch = cbound.shape[0] - 1
+    for c in prange(nch):
+        i0 = cbound[c]
+        i1 = cbound[c + 1]
+        for i in range(i0, i1):
+            for m in range(AC_WIDTH):
+                acc[i, m] = 0.0
+        for h in range(S + hbase[c], S + hbase[c + 1]):
+            for m in range(AC_WIDTH):
+                acc[h, m] = 0.0
+        for i in range(i0, i1):
+            sfx = 0.0
+            sfy = 0.0
+            sfz = 0.0
+            stx = 0.0
+            sty = 0.0
+            stz = 0.0
+            sov = 0.0
+            swp = 0.0
+            xi = spos[i, 0]
+            yi = spos[i, 1]
+            zi = spos[i, 2]
+            ri = srad[i]
+            bi = sbody[i]
+            for k in range(pstart[i], pstart[i + 1]):
+                j = pj[k]
+                dx = spos[j, 0] - xi
+                dy = spos[j, 1] - yi
+                dz = spos[j, 2] - zi
+                d2 = dx * dx + dy * dy + dz * dz
+                rj = srad[j]
+                rs = ri + rj
+                if d2 >= rs * rs or d2 == 0.0:
+                    # not touching: reset the spring
+                    hist[k, 0] = 0.0
+                    hist[k, 1] = 0.0
+                    hist[k, 2] = 0.0
+                    povl[k] = 0.0
+                    continue
+                dist = math.sqrt(d2)
+                delta = rs - dist
+                nx = dx / dist
+                ny = dy / dist
+                nz = dz / dist
+                ai = ri - 0.5 * delta
+                aj = rj - 0.5 * delta
+                bj = sbody[j]
+                wix = bomega[bi, 0]
+                wiy = bomega[bi, 1]
+                wiz = bomega[bi, 2]
+                wjx = bomega[bj, 0]
+                wjy = bomega[bj, 1]
+                wjz = bomega[bj, 2]
+                # velocity of the contact point on i and on j (arm vectors +a_i n and -a_j n)
+                vix = svel[i, 0] + ai * (wiy * nz - wiz * ny)
+                viy = svel[i, 1] + ai * (wiz * nx - wix * nz)
+                viz = svel[i, 2] + ai * (wix * ny - wiy * nx)
+                vjx = svel[j, 0] - aj * (wjy * nz - wjz * ny)
+                vjy = svel[j, 1] - aj * (wjz * nx - wjx * nz)
+                vjz = svel[j, 2] - aj * (wjx * ny - wjy * nx)
+                mi = bmass[bi]
+                mj = bmass[bj]
+                mstar = mi * mj / (mi + mj)
+                Rstar = ri * rj / rs
+                a = smat[i]
+                b = smat[j]
+                fx, fy, fz, h0, h1, h2, fnm, vtm, vn, rx, ry, rz, ratio = _contact(
+                    tang, cap, roll, delta, nx, ny, nz, vix - vjx, viy - vjy, viz - vjz,
+                    wix - wjx, wiy - wjy, wiz - wjz, hist[k, 0], hist[k, 1], hist[k, 2],
+                    tab[a, b, _E], tab[a, b, _G], tab[a, b, _GN], tab[a, b, _GT], tab[a, b, _MU],
+                    tab[a, b, _MUR], Rstar, mstar, ai, aj, binvI[bi], binvI[bj], attract, dt)
+                hist[k, 0] = h0
+                hist[k, 1] = h1
+                hist[k, 2] = h2
+                # torque on i: (a_i n) x F_i ; on j: (-a_j n) x (-F_i) = a_j n x F_i
+                cx = ny * fz - nz * fy
+                cy = nz * fx - nx * fz
+                cz = nx * fy - ny * fx
+                ov = delta / min(ri, rj)
+                povl[k] = ov
+                t = tgt[k]
+                acc[t, AC_F] -= fx
+                acc[t, AC_F + 1] -= fy
+                acc[t, AC_F + 2] -= fz
+                acc[t, AC_T] += aj * cx - ratio * rx
+                acc[t, AC_T + 1] += aj * cy - ratio * ry
+                acc[t, AC_T + 2] += aj * cz - ratio * rz
+                if ov > acc[t, AC_OVL]:
+                    acc[t, AC_OVL] = ov
+                sfx += fx
+                sfy += fy
+                sfz += fz
+                stx += ai * cx + rx
+                sty += ai * cy + ry
+                stz += ai * cz + rz
+                if ov > sov:
+                    sov = ov
+                if wear:
+                    acc[t, AC_WEAR] += fnm * vtm
+                    swp += fnm * vtm
+                    pfn[k] = fnm
+                    pvt[k] = vtm
+                    pvn[k] = abs(vn)
+            acc[i, AC_F] += sfx
+            acc[i, AC_F + 1] += sfy
+            acc[i, AC_F + 2] += sfz
+            acc[i, AC_T] += stx
+            acc[i, AC_T + 1] += sty
+            acc[i, AC_T + 2] += stz
+            if sov > acc[i, AC_OVL]:
+                acc[i, AC_OVL] = sov
             if wear:
-                pfj[k, PF_WEAR] = fnm * vtm
-                swp += fnm * vtm
-                pfn[k] = fnm
-                pvt[k] = vtm
-                pvn[k] = abs(vn)
-        sF[i, 0] = sfx
-        sF[i, 1] = sfy
-        sF[i, 2] = sfz
-        sT[i, 0] = stx
-        sT[i, 1] = sty
-        sT[i, 2] = stz
-        sovl[i] = sov
-        if wear:
-            wear_pp_s[i] += swp * dt
+                acc[i, AC_WEAR] += swp
 
 
 @njit(inline="always", cache=True)
@@ -320,43 +344,42 @@ def _feature_in(t, feat, tri_vid, tq):
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def sphere_forces(tang, cap, roll, wear, has_mesh, tstart, tlist, pfj, povl,
+def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                   wstart, wc_wall, wc_elem, whist, wside,
                   wall_type, wall_mat, wall_geo, wall_vel, wall_om, wall_pt,
                   tri_v, tri_n, tri_vid, e_d, e_cp, e_feat,
                   spos, srad, sbody, smat, svel, bomega, bmass, binvI, tab, attract, dt,
                   sF, sT, sovl, wfn, wvt, wvn, wcp, wnrm, wact, wear_pp_s, wear_pw_s):
-    """Add to each sphere (after `pair_forces` summed its own pairs into sF, sT, sovl) the
-    pairs where it is the second sphere, and its wall contacts (planes, cylinders, meshes)."""
+    """Each sphere's total force, torque and deepest overlap into sF, sT, sovl: its pair sums
+    (acc[s] from `pair_forces`), plus the halo rows that hold its share from other chunks
+    (acc[S + hlist[q]] for q in hstart[s]:hstart[s + 1], in a fixed order), plus its wall
+    contacts (planes, cylinders, meshes)."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
     S = spos.shape[0]
     for s in prange(S):
-        fx = sF[s, 0]
-        fy = sF[s, 1]
-        fz = sF[s, 2]
-        tx = sT[s, 0]
-        ty = sT[s, 1]
-        tz = sT[s, 2]
-        ovl = sovl[s]
-        wpp = 0.0
-        for q in range(tstart[s], tstart[s + 1]):
-            k = tlist[q]
-            o = povl[k]
-            if o <= 0.0:
-                continue
-            fx -= pfj[k, PF_F]
-            fy -= pfj[k, PF_F + 1]
-            fz -= pfj[k, PF_F + 2]
-            tx += pfj[k, PF_TJ]
-            ty += pfj[k, PF_TJ + 1]
-            tz += pfj[k, PF_TJ + 2]
-            if o > ovl:
-                ovl = o
+        fx = acc[s, AC_F]
+        fy = acc[s, AC_F + 1]
+        fz = acc[s, AC_F + 2]
+        tx = acc[s, AC_T]
+        ty = acc[s, AC_T + 1]
+        tz = acc[s, AC_T + 2]
+        ovl = acc[s, AC_OVL]
+        wpp = acc[s, AC_WEAR] if wear else 0.0
+        for q in range(hstart[s], hstart[s + 1]):
+            h = S + hlist[q]
+            fx += acc[h, AC_F]
+            fy += acc[h, AC_F + 1]
+            fz += acc[h, AC_F + 2]
+            tx += acc[h, AC_T]
+            ty += acc[h, AC_T + 1]
+            tz += acc[h, AC_T + 2]
+            if acc[h, AC_OVL] > ovl:
+                ovl = acc[h, AC_OVL]
             if wear:
-                wpp += pfj[k, PF_WEAR]
+                wpp += acc[h, AC_WEAR]
         # ---------------------------------------------------------------- walls
         px = spos[s, 0]
         py = spos[s, 1]
@@ -496,7 +519,8 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, tstart, tlist, pfj, povl,
                 tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz,
                 wix - wall_om[w, 0], wiy - wall_om[w, 1], wiz - wall_om[w, 2],
                 whist[e, 0], whist[e, 1], whist[e, 2],
-                tab[a, c, _E], tab[a, c, _G], tab[a, c, _B], tab[a, c, _MU], tab[a, c, _MUR],
+                tab[a, c, _E], tab[a, c, _G], tab[a, c, _GN], tab[a, c, _GT], tab[a, c, _MU],
+                tab[a, c, _MUR],
                 r, bmass[b], arm, arm, binvI[b], 0.0, attract, dt)
             whist[e, 0] = h0
             whist[e, 1] = h1

@@ -1,7 +1,10 @@
 """Cell lists (counting sort) and Verlet lists for sphere pairs and sphere-wall candidates.
 
-Pairs are stored once (half-shell search, in the row of the sphere that found them) in CSR form by i (`pstart`, `pj`) plus a transposed index by j
-(`tstart`, `tlist`) so that forces can be gathered per sphere without write conflicts.
+Pairs are stored once (half-shell search, in the row of the sphere that found them) in CSR
+form by i (`pstart`, `pj`). The pair kernel adds each pair's force to both spheres; a
+`scatter_plan` splits the rows into chunks and gives each chunk "halo" rows for partners outside
+it, so chunks run in parallel without write conflicts (`transpose` indexes the halo rows by
+sphere for the final sum).
 Lists are rebuilt when the largest sphere displacement since the last build exceeds half the
 skin (or, for walls, when sphere + wall displacement exceed the skin); contact history is carried
 over from the old lists by matching (i, j) and (wall, element).
@@ -177,6 +180,56 @@ def transpose(pj, S, tstart, tlist):
     for s in range(S, 0, -1):
         tstart[s] = tstart[s - 1]
     tstart[0] = 0
+
+
+def chunk_bounds(pstart, nch):
+    """Row boundaries of `nch` chunks holding about equal numbers of listed pairs."""
+    S = len(pstart) - 1
+    P = int(pstart[-1])
+    cb = np.searchsorted(pstart, (np.arange(nch + 1, dtype=np.int64) * P) // nch, side="left")
+    cb = np.minimum(cb, S).astype(np.int64)
+    cb[0] = 0
+    cb[-1] = S
+    return cb
+
+
+def n_chunks(P):
+    """Chunks of the pair kernel: a function of the list length only (never of the thread
+    count), so that results are bitwise the same on any number of threads. 64 keep two to a
+    few dozen threads balanced; small lists get fewer, so each chunk has some work."""
+    return int(min(64, max(1, P // 512)))
+
+
+@njit(cache=True)
+def scatter_plan(pstart, pj, cbound, tgt, hbase, hj, mark, slot):
+    """Where the pair kernel adds each pair's share for its second sphere j (kernels.pair_forces).
+    In chunk c (rows cbound[c]:cbound[c + 1]) that is j's own row, tgt[k] = j, when j is a row
+    of the chunk; otherwise a halo row of the chunk, one per distinct such j, numbered in order
+    of first appearance: tgt[k] = S + h, hj[h] = j, with chunk c's halo rows in
+    hbase[c]:hbase[c + 1]. Serial and deterministic. `mark`, `slot`: scratch of length S;
+    `hj` needs room for len(pj). Returns the number of halo rows."""
+    S = pstart.shape[0] - 1
+    nch = cbound.shape[0] - 1
+    for s in range(S):
+        mark[s] = -1
+    n = 0
+    for c in range(nch):
+        i0 = cbound[c]
+        i1 = cbound[c + 1]
+        hbase[c] = n
+        for k in range(pstart[i0], pstart[i1]):
+            j = pj[k]
+            if j >= i0 and j < i1:
+                tgt[k] = j
+            else:
+                if mark[j] != c:
+                    mark[j] = c
+                    slot[j] = n
+                    hj[n] = j
+                    n += 1
+                tgt[k] = S + slot[j]
+    hbase[nch] = n
+    return n
 
 
 @njit(parallel=True, cache=True)

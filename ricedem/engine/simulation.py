@@ -531,8 +531,6 @@ class Simulation:
         self.pi = np.zeros(0, np.int64)
         self.pj = np.zeros(0, np.int64)
         self.phist = np.zeros((0, 3))
-        self.tstart = np.zeros(S + 1, np.int64)
-        self.tlist = np.zeros(0, np.int64)
         self.wstart = np.zeros(S + 1, np.int64)
         self.wc_wall = np.zeros(0, np.int64)
         self.wc_elem = np.zeros(0, np.int64)
@@ -543,6 +541,7 @@ class Simulation:
         self._reset = np.zeros(S, np.bool_)
         self._wall_geo_ref = self.wall_geo.copy()
         self._alloc_pair_out(0)
+        self._plan_scatter()
         self._alloc_wall_out(0)
 
     def _pooled(self, name, n, tail=(), dtype=np.float64, fill=None):
@@ -562,9 +561,6 @@ class Simulation:
         return v
 
     def _alloc_pair_out(self, P):
-        # one 64-byte row per pair (kernels.PF_*): the second sphere of a pair reads it back
-        # from a scattered place in the list, so it should cost one cache line, not four
-        self.pfj = self._pooled_rows("pfj", P, K.PF_WIDTH)
         self.povl = self._pooled("povl", P)
         n = P if self.f_wear else 0
         self.pfn = self._pooled("pfn", n)
@@ -583,6 +579,24 @@ class Simulation:
             a = raw[off:off + m * width].reshape(m, width)
             pool[name] = a
         return a[:n]
+
+    def _plan_scatter(self):
+        """Chunks and halo rows of the pair kernel for the current lists (neighbors.scatter_plan),
+        and the accumulator: one 64-byte row per sphere (kernels.AC_*) plus one per halo row.
+        Made after every rebuild and restore; it depends on the lists only."""
+        S = self.S
+        P = len(self.pj)
+        self.cbound = NB.chunk_bounds(self.pstart, NB.n_chunks(P))
+        self.tgt = self._pooled("tgt", P, (), np.int64)
+        self.hbase = self._pooled("hbase", len(self.cbound), (), np.int64)
+        hj = self._pooled("hj", P, (), np.int64)
+        H = int(NB.scatter_plan(self.pstart, self.pj, self.cbound, self.tgt, self.hbase, hj,
+                                self._pooled("plan_mark", S, (), np.int64),
+                                self._pooled("plan_slot", S, (), np.int64)))
+        self.hstart = self._pooled("hstart", S + 1, (), np.int64)
+        self.hlist = self._pooled("hlist", H, (), np.int64)
+        NB.transpose(hj[:H], S, self.hstart, self.hlist)
+        self.acc = self._pooled_rows("acc", S + H, K.AC_WIDTH)
 
     def _alloc_wall_out(self, E):
         self.e_d = self._pooled("e_d", E)
@@ -641,14 +655,11 @@ class Simulation:
             NB.scan_pairs(True, ps, rs, bs, order, cell, cstart, nx, ny, nz, self.skin, counts,
                           pstart, pi, pj, nobuf)
         self._pair_width = _scratch_width(cmax, self._pair_width)
-        tstart = self._listbuf("tstart", S + 1)
-        tlist = self._listbuf("tlist", P)
-        NB.transpose(pj, S, tstart, tlist)
         hist = self._listbuf("phist", P, (3,), np.float64)
         NB.transfer_pairs(self.pstart, self.pj, self.phist, pstart, pj, hist, self._reset)
         self.pstart, self.pi, self.pj, self.phist = pstart, pi, pj, hist
-        self.tstart, self.tlist = tstart, tlist
         self._alloc_pair_out(P)
+        self._plan_scatter()
         # walls
         if self.W:
             if self.T:
@@ -902,13 +913,12 @@ class Simulation:
     def _forces(self):
         """Contact forces of the current configuration (the scene's effects only)."""
         dt = self.dt
-        K.call(K.pair_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.pstart,
-                      self.pj, self.phist, self.spos, self.srad, self.sbody, self.smat, self.svel,
-                      self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
-                      self.pfj, self.povl, self.pfn, self.pvt, self.pvn, self.sF, self.sT, self.sovl,
-                      self.wear_pp_s)
+        K.call(K.pair_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.cbound,
+                      self.tgt, self.hbase, self.pstart, self.pj, self.phist, self.spos, self.srad,
+                      self.sbody, self.smat, self.svel, self.bomega, self.bmass, self.binvI,
+                      self.tab, self.attract, dt, self.acc, self.povl, self.pfn, self.pvt, self.pvn)
         K.call(K.sphere_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.has_mesh,
-                        self.tstart, self.tlist, self.pfj, self.povl,
+                        self.hstart, self.hlist, self.acc,
                         self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
                         self.wall_type, self.wall_mat, self.wall_geo, self.wall_vel, self.wall_om,
                         self.wall_pt, self.tri_v, self.tri_n, self.tri_vid, self.e_d, self.e_cp,
@@ -1047,7 +1057,7 @@ class Simulation:
 
     # ------------------------------------------------------------------ state I/O
     _STATE = ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "active", "spos", "svel",
-              "sref", "disp2", "pstart", "pi", "pj", "phist", "tstart", "tlist", "wstart",
+              "sref", "disp2", "pstart", "pi", "pj", "phist", "wstart",
               "wc_wall", "wc_elem", "whist", "wside", "wear_pp_s", "wear_pw_s", "tri_wear",
               "povl", "wact", "sovl")
 
@@ -1115,6 +1125,7 @@ class Simulation:
         P = len(self.pi)
         povl, wact = self.povl, self.wact
         self._alloc_pair_out(P)
+        self._plan_scatter()
         self._alloc_wall_out(len(self.wc_wall))
         self.povl[:] = povl
         self.wact[:] = wact

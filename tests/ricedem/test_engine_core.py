@@ -55,10 +55,30 @@ def test_neighbour_list_finds_every_touching_pair():
     cut = sim.srad[:, None] + sim.srad[None] + sim.skin
     want = {(i, j) for i in range(n) for j in range(i + 1, n) if d[i, j] < cut[i, j]}
     assert got == want
-    # the transposed index lists every pair once under its j
-    for s in range(0, n, 37):
-        ks = sim.tlist[sim.tstart[s]:sim.tstart[s + 1]]
-        assert set(sim.pj[ks].tolist()) == {s} or len(ks) == 0
+    _check_scatter_plan(sim)
+
+
+def _check_scatter_plan(sim):
+    """Every pair's share for its second sphere j goes to j's own row when j is a row of the
+    pair's chunk, else to one of the chunk's halo rows, which `hlist` files under j."""
+    S, P = sim.S, len(sim.pj)
+    cb = sim.cbound
+    assert cb[0] == 0 and cb[-1] == S and np.all(np.diff(cb) >= 0)
+    chunk_of_row = np.searchsorted(cb, np.arange(S), side="right") - 1
+    H = int(sim.hbase[-1])
+    assert len(sim.hlist) == H and np.array_equal(np.sort(sim.hlist), np.arange(H))
+    halo_sphere = np.empty(H, np.int64)
+    halo_sphere[sim.hlist] = np.repeat(np.arange(S), np.diff(sim.hstart))
+    halo_chunk = np.searchsorted(sim.hbase, np.arange(H), side="right") - 1
+    for k in range(P):
+        t, i, j = int(sim.tgt[k]), int(sim.pi[k]), int(sim.pj[k])
+        c = chunk_of_row[i]
+        if t < S:
+            assert t == j and chunk_of_row[j] == c
+        else:
+            assert halo_sphere[t - S] == j and halo_chunk[t - S] == c and chunk_of_row[j] != c
+    # one halo row per (chunk, sphere)
+    assert len(set(zip(halo_chunk.tolist(), halo_sphere.tolist()))) == H
 
 
 def test_cell_sort_and_transpose_match_numpy_into_reused_buffers():
@@ -93,6 +113,27 @@ def test_cell_sort_and_transpose_match_numpy_into_reused_buffers():
 def _bed(effects=EFF):
     parts, walls = lattice_bed()
     return make_scene(parts, walls, effects=effects, dt=1e-5, mur=0.01)
+
+
+def test_pair_kernel_chunks_give_the_same_forces(monkeypatch):
+    """The pair kernel's chunks (and their halo rows) change only the order of the sums: one
+    chunk and many chunks give the same trajectory to round-off."""
+    from ricedem.engine import neighbors as NB
+    out = []
+    for nch in (1, 7, 64):
+        monkeypatch.setattr(NB, "n_chunks", lambda P, nch=nch: nch)
+        sim = Simulation(_bed(EFF + ["rolling_friction"]), threads=1)
+        sim.step(200)
+        assert len(sim.cbound) == nch + 1
+        if nch > 1:
+            assert sim.hbase[-1] > 0                       # halo rows are in use
+            _check_scatter_plan(sim)
+        out.append((sim.bpos.copy(), sim.bomega.copy(), sim.sF.copy()))
+    scale = np.abs(out[0][2]).max()
+    for b in out[1:]:
+        assert np.allclose(b[0], out[0][0], rtol=0, atol=1e-12)
+        assert np.allclose(b[1], out[0][1], rtol=1e-6, atol=1e-9)
+        assert np.allclose(b[2], out[0][2], rtol=0, atol=1e-9 * scale)
 
 
 def test_same_result_for_1_and_2_threads():
