@@ -124,7 +124,9 @@ def _contact(tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, h
 # Rows 0..S-1 belong to the spheres; rows S.. are "halo" rows (see `neighbors.scatter_plan`).
 AC_F = 0            # 0-2: force
 AC_T = 3            # 3-5: torque
-AC_OVL = 6          # deepest overlap / radius
+AC_OVL = 6          # deepest overlap / radius of the pairs in the sphere's own row (each pair
+                    # counts once, on its first sphere: the largest over all spheres is the
+                    # deepest pair overlap, all the stability guard needs)
 AC_WEAR = 7         # sum of F_n |v_t| over the sphere's pair contacts (wear bookkeeping only)
 AC_WIDTH = 8
 
@@ -231,8 +233,6 @@ def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spo
                 acc[t, AC_T] += aj * cx - ratio * rx
                 acc[t, AC_T + 1] += aj * cy - ratio * ry
                 acc[t, AC_T + 2] += aj * cz - ratio * rz
-                if ov > acc[t, AC_OVL]:
-                    acc[t, AC_OVL] = ov
                 sfx += fx
                 sfy += fy
                 sfz += fz
@@ -350,10 +350,11 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                   tri_v, tri_n, tri_vid, e_d, e_cp, e_feat,
                   spos, srad, sbody, smat, svel, bomega, bmass, binvI, tab, attract, dt,
                   sF, sT, sovl, wfn, wvt, wvn, wcp, wnrm, wact, wear_pp_s, wear_pw_s):
-    """Each sphere's total force, torque and deepest overlap into sF, sT, sovl: its pair sums
-    (acc[s] from `pair_forces`), plus the halo rows that hold its share from other chunks
+    """Each sphere's total force and torque into sF, sT: its pair sums (acc[s] from
+    `pair_forces`), plus the halo rows that hold its share from other chunks
     (acc[S + hlist[q]] for q in hstart[s]:hstart[s + 1], in a fixed order), plus its wall
-    contacts (planes, cylinders, meshes)."""
+    contacts (planes, cylinders, meshes). sovl[s]: the deepest overlap / radius of the pairs in
+    s's own row and of s's wall contacts (so max(sovl) is the deepest contact of all)."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
@@ -376,8 +377,6 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
             tx += acc[h, AC_T]
             ty += acc[h, AC_T + 1]
             tz += acc[h, AC_T + 2]
-            if acc[h, AC_OVL] > ovl:
-                ovl = acc[h, AC_OVL]
             if wear:
                 wpp += acc[h, AC_WEAR]
         # ---------------------------------------------------------------- walls

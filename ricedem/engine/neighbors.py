@@ -195,9 +195,11 @@ def chunk_bounds(pstart, nch):
 
 def n_chunks(P):
     """Chunks of the pair kernel: a function of the list length only (never of the thread
-    count), so that results are bitwise the same on any number of threads. 64 keep two to a
-    few dozen threads balanced; small lists get fewer, so each chunk has some work."""
-    return int(min(64, max(1, P // 512)))
+    count), so that results are bitwise the same on any number of threads. 32 keep up to about
+    16 threads balanced; more chunks mean more halo rows (30k-sphere drum: 1.9k halo rows with
+    8 chunks, 8.9k with 32, 18k with 64; pair and sphere kernels together 1 % and 3 % slower
+    than with 8). Small lists get fewer chunks, so that each has some work."""
+    return int(min(32, max(1, P // 512)))
 
 
 @njit(cache=True)
