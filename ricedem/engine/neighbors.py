@@ -182,11 +182,39 @@ def transpose(pj, S, tstart, tlist):
     tstart[0] = 0
 
 
-def chunk_bounds(pstart, nch):
-    """Row boundaries of `nch` chunks holding about equal numbers of listed pairs."""
-    S = len(pstart) - 1
-    P = int(pstart[-1])
-    cb = np.searchsorted(pstart, (np.arange(nch + 1, dtype=np.int64) * P) // nch, side="left")
+# cost of a touching pair in the pair kernel, in units of a listed pair that does not touch
+# (30k-sphere drum, one thread: about 60 ns against 11 ns)
+TOUCH_WEIGHT = 5
+
+
+@njit(parallel=True, cache=True)
+def row_work(pstart, pj, spos, srad, cum):
+    """cum[i + 1] - cum[i]: the pair kernel's expected work on row i (listed pairs, plus
+    TOUCH_WEIGHT - 1 more for each that touches now). Returned as the cumulative sum in cum."""
+    S = pstart.shape[0] - 1
+    cum[0] = 0
+    for i in prange(S):
+        w = 0
+        for k in range(pstart[i], pstart[i + 1]):
+            j = pj[k]
+            dx = spos[j, 0] - spos[i, 0]
+            dy = spos[j, 1] - spos[i, 1]
+            dz = spos[j, 2] - spos[i, 2]
+            rs = srad[i] + srad[j]
+            w += TOUCH_WEIGHT if dx * dx + dy * dy + dz * dz < rs * rs else 1
+        cum[i + 1] = w
+    for i in range(S):
+        cum[i + 1] += cum[i]
+
+
+def chunk_bounds(cum, nch):
+    """Row boundaries of `nch` contiguous chunks of about equal work (cum from `row_work`).
+    Contiguous, because each thread then works on its own part of the domain, whose arrays
+    stay in its core's cache from one kernel to the next (interleaving the chunks over the
+    threads made the 2-thread step 20 % slower)."""
+    S = len(cum) - 1
+    W = int(cum[-1])
+    cb = np.searchsorted(cum, (np.arange(nch + 1, dtype=np.int64) * W) // nch, side="left")
     cb = np.minimum(cb, S).astype(np.int64)
     cb[0] = 0
     cb[-1] = S

@@ -586,7 +586,9 @@ class Simulation:
         Made after every rebuild and restore; it depends on the lists only."""
         S = self.S
         P = len(self.pj)
-        self.cbound = NB.chunk_bounds(self.pstart, NB.n_chunks(P))
+        cum = self._pooled("row_work", S + 1, (), np.int64)
+        NB.row_work(self.pstart, self.pj, self.spos, self.srad, cum)
+        self.cbound = NB.chunk_bounds(cum, NB.n_chunks(P))
         self.tgt = self._pooled("tgt", P, (), np.int64)
         self.hbase = self._pooled("hbase", len(self.cbound), (), np.int64)
         hj = self._pooled("hj", P, (), np.int64)

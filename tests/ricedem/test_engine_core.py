@@ -79,6 +79,13 @@ def _check_scatter_plan(sim):
             assert halo_sphere[t - S] == j and halo_chunk[t - S] == c and chunk_of_row[j] != c
     # one halo row per (chunk, sphere)
     assert len(set(zip(halo_chunk.tolist(), halo_sphere.tolist()))) == H
+    # chunks are cut by expected work: listed pairs, touching ones weighted more
+    from ricedem.engine import neighbors as NB
+    cum = np.full(S + 1, -7, np.int64)
+    NB.row_work(sim.pstart, sim.pj, sim.spos, sim.srad, cum)
+    d = np.linalg.norm(sim.spos[sim.pj] - sim.spos[sim.pi], axis=1)
+    w = np.where(d < sim.srad[sim.pi] + sim.srad[sim.pj], NB.TOUCH_WEIGHT, 1)
+    assert np.array_equal(np.diff(cum), np.bincount(sim.pi, weights=w, minlength=S).astype(np.int64))
 
 
 def test_cell_sort_and_transpose_match_numpy_into_reused_buffers():
