@@ -354,12 +354,13 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
     `pair_forces`), plus the halo rows that hold its share from other chunks
     (acc[S + hlist[q]] for q in hstart[s]:hstart[s + 1], in a fixed order), plus its wall
     contacts (planes, cylinders, meshes). sovl[s]: the deepest overlap / radius of the pairs in
-    s's own row and of s's wall contacts (so max(sovl) is the deepest contact of all)."""
+    s's own row and of s's wall contacts; returns the largest, the deepest contact of all."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
     S = spos.shape[0]
+    omax = 0.0
     for s in prange(S):
         fx = acc[s, AC_F]
         fy = acc[s, AC_F + 1]
@@ -552,8 +553,10 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
         sT[s, 1] = ty
         sT[s, 2] = tz
         sovl[s] = ovl
+        omax = max(omax, ovl)
         if wear:
             wear_pp_s[s] += wpp * dt
+    return omax
 
 
 @njit(inline="always", cache=True)
@@ -598,11 +601,13 @@ def _qrot(q0, q1, q2, q3, wx, wy, wz, h):
 @njit(parallel=True, cache=True)
 def first_half(clumps, grav, active, bpos, bvel, bL, bomega, bquat, bF, bT, bmass, binert,
                bs_start, soff, spos, svel, sref, disp2, g, dt):
-    """Half kick, drift, rotate, place the spheres (velocity Verlet, first half)."""
+    """Half kick, drift, rotate, place the spheres (velocity Verlet, first half). Returns the
+    largest squared sphere displacement since the last list build (max of disp2)."""
     numba.literally(clumps)
     numba.literally(grav)
     B = bpos.shape[0]
     hdt = 0.5 * dt
+    dmax2 = 0.0
     for b in prange(B):
         if not active[b]:
             continue
@@ -689,17 +694,22 @@ def first_half(clumps, grav, active, bpos, bvel, bL, bomega, bquat, bF, bT, bmas
             ddx = sx - sref[s, 0]
             ddy = sy - sref[s, 1]
             ddz = sz - sref[s, 2]
-            disp2[s] = ddx * ddx + ddy * ddy + ddz * ddz
+            d2 = ddx * ddx + ddy * ddy + ddz * ddz
+            disp2[s] = d2
+            dmax2 = max(dmax2, d2)
+    return dmax2
 
 
 @njit(parallel=True, cache=True)
 def second_half(clumps, grav, active, bpos, bvel, bL, bomega, bquat, bF, bT, bmass, binert,
                 bs_start, spos, sF, sT, g, dt, lo, hi, flag):
-    """Sum sphere forces per body, second half kick; flag 1 = NaN, 2 = outside the domain."""
+    """Sum sphere forces per body, second half kick; flag 1 = NaN, 2 = outside the domain.
+    Returns the largest flag."""
     numba.literally(clumps)
     numba.literally(grav)
     B = bpos.shape[0]
     hdt = 0.5 * dt
+    fmax = 0
     for b in prange(B):
         flag[b] = 0
         if not active[b]:
@@ -762,10 +772,14 @@ def second_half(clumps, grav, active, bpos, bvel, bL, bomega, bquat, bF, bT, bma
         bomega[b, 1] = wy
         bomega[b, 2] = wz
         sm = x + y + z + vx + vy + vz + wx + wy + wz
+        fb = 0
         if not math.isfinite(sm):
-            flag[b] = 1
+            fb = 1
         elif x < lo[0] or y < lo[1] or z < lo[2] or x > hi[0] or y > hi[1] or z > hi[2]:
-            flag[b] = 2
+            fb = 2
+        flag[b] = fb
+        fmax = max(fmax, fb)
+    return fmax
 
 
 # ---------------------------------------------------------------------------------------------

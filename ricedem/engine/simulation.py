@@ -258,6 +258,7 @@ class Simulation:
         self.svel = np.zeros((S, 3))
         self.sref = np.zeros((S, 3))
         self.disp2 = np.zeros(S)
+        self._dmax2 = 0.0                # max of disp2, returned by first_half each step
         self.sF = np.zeros((S, 3))
         self.sT = np.zeros((S, 3))
         self.sovl = np.zeros(S)
@@ -450,15 +451,16 @@ class Simulation:
     def _wall_disp(self):
         """Largest displacement of any wall point since the last list build."""
         m = 0.0
-        diag = float(np.linalg.norm(self.hi - self.lo)) if hasattr(self, "hi") else 1.0
+        diag = math.dist(self.hi, self.lo) if hasattr(self, "hi") else 1.0
         for i in self._moving_idx:          # static walls do not move between updates
             if self.wall_type[i] == 2:
-                da = abs(self._wall_state[i, 0] - self._wall_state_ref[i, 0])
+                st, ref = self._wall_state[i].tolist(), self._wall_state_ref[i].tolist()
+                da = abs(st[0] - ref[0])
                 dm = 2.0 * self.wall_rmax[i] * math.sin(min(da, math.pi) / 2.0)
-                dm += float(np.linalg.norm(self._wall_state[i, 1:] - self._wall_state_ref[i, 1:]))
+                dm += math.dist(st[1:], ref[1:])
             else:
-                g, r = self.wall_geo[i], self._wall_geo_ref[i]
-                dm = float(np.linalg.norm(g[0:3] - r[0:3]) + np.linalg.norm(g[3:6] - r[3:6]) * diag)
+                g, r = self.wall_geo[i].tolist(), self._wall_geo_ref[i].tolist()
+                dm = math.dist(g[0:3], r[0:3]) + math.dist(g[3:6], r[3:6]) * diag
             m = max(m, dm)
         return m
 
@@ -792,7 +794,7 @@ class Simulation:
     def _need_rebuild(self):
         if self._force_rebuild:
             return True
-        dmax = math.sqrt(float(self.disp2.max())) if self.S else 0.0
+        dmax = math.sqrt(self._dmax2)           # max of disp2, from first_half
         if 2.0 * dmax > self.skin:
             return True
         if self._moving_walls and dmax + self._wall_disp() > self.skin:
@@ -894,7 +896,7 @@ class Simulation:
 
     def _step(self):
         dt = self.dt
-        K.call(K.first_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
+        self._dmax2 = K.call(K.first_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
                      self.bomega, self.bquat, self.bF, self.bT, self.bmass, self.binert,
                      self.bs_start, self.soff, self.spos, self.svel, self.sref, self.disp2,
                      self.g, dt)
@@ -903,23 +905,24 @@ class Simulation:
             self._update_walls(tn, only_moving=self._mesh_placed)
         if self._need_rebuild():
             self._rebuild()
-        self._forces()
-        K.call(K.second_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
+        ov = self._forces()
+        fl = K.call(K.second_half, 2, self.clumps, self.f_grav, self.active, self.bpos, self.bvel, self.bL,
                       self.bomega, self.bquat, self.bF, self.bT, self.bmass, self.binert,
                       self.bs_start, self.spos, self.sF, self.sT, self.g, dt, self.lo, self.hi,
                       self.flag)
         self.t = tn
         self.step_count += 1
-        self._guard()
+        self._guard(fl, ov)
 
     def _forces(self):
-        """Contact forces of the current configuration (the scene's effects only)."""
+        """Contact forces of the current configuration (the scene's effects only). Returns the
+        deepest overlap / radius (max of sovl)."""
         dt = self.dt
         K.call(K.pair_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.cbound,
                       self.tgt, self.hbase, self.pstart, self.pj, self.phist, self.spos, self.srad,
                       self.sbody, self.smat, self.svel, self.bomega, self.bmass, self.binvI,
                       self.tab, self.attract, dt, self.acc, self.povl, self.pfn, self.pvt, self.pvn)
-        K.call(K.sphere_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.has_mesh,
+        return K.call(K.sphere_forces, 4, self.f_tang, self.f_cap, self.f_roll, self.f_wear, self.has_mesh,
                         self.hstart, self.hlist, self.acc,
                         self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
                         self.wall_type, self.wall_mat, self.wall_geo, self.wall_vel, self.wall_om,
@@ -929,9 +932,8 @@ class Simulation:
                         self.sF, self.sT, self.sovl, self.wfn, self.wvt, self.wvn, self.wcp,
                         self.wnrm, self.wact, self.wear_pp_s, self.wear_pw_s)
 
-    def _guard(self):
-        fl = int(self.flag.max()) if self.B else 0
-        ov = float(self.sovl.max()) if self.S else 0.0
+    def _guard(self, fl, ov):
+        """fl: largest body flag (second_half), ov: deepest overlap / radius (sphere_forces)."""
         if fl == 0 and ov <= self.max_overlap:
             if self.step_count % 200 == 0 or self._last_good is None:
                 self._last_good = self.light_snapshot()
