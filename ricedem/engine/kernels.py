@@ -343,11 +343,21 @@ def _feature_in(t, feat, tri_vid, tq):
     return hu and hv
 
 
+@njit(inline="always", cache=True)
+def _share_vertex(t, q, tri_vid):
+    """True if triangles t and q have a vertex in common (the mesh is welded on load)."""
+    for a in range(3):
+        v = tri_vid[t, a]
+        if v == tri_vid[q, 0] or v == tri_vid[q, 1] or v == tri_vid[q, 2]:
+            return True
+    return False
+
+
 @njit(parallel=True, cache=True, fastmath=_FM)
 def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                   wstart, wc_wall, wc_elem, whist, wside,
                   wall_type, wall_mat, wall_geo, wall_vel, wall_om, wall_pt,
-                  tri_v, tri_n, tri_vid, e_d, e_cp, e_feat,
+                  tri_v, tri_n, tri_vid, e_d, e_cp, e_feat, e_del,
                   spos, srad, sbody, smat, svel, bomega, bmass, binvI, tab, attract, dt,
                   sF, sT, sovl, wfn, wvt, wvn, wcp, wnrm, wact, wear_pp_s, wear_pw_s):
     """Each sphere's total force and torque into sF, sT: its pair sums (acc[s] from
@@ -406,6 +416,97 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                 ddy = py - qy
                 ddz = pz - qz
                 e_d[e] = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
+            # pass 2: which mesh contacts are real (one per surface point: face, edge, vertex)
+            started = False                    # a contact with no history yet
+            ended = False                      # a contact with history that ends now
+            for e in range(e0, e1):
+                w = wc_wall[e]
+                if wall_type[w] != W_MESH:
+                    continue
+                delta = -1.0
+                nx = 0.0
+                ny = 0.0
+                nz = 0.0
+                t = wc_elem[e]
+                feat = e_feat[e]
+                d = e_d[e]
+                keep = d < r
+                if keep and feat == 0:
+                    # signed distance to the face plane; remember the side a contact starts on
+                    sd = ((px - tri_v[t, 0, 0]) * tri_n[t, 0] + (py - tri_v[t, 0, 1]) * tri_n[t, 1]
+                          + (pz - tri_v[t, 0, 2]) * tri_n[t, 2])
+                    sgn = wside[e]
+                    if sgn == 0:
+                        sgn = 1 if sd >= 0.0 else -1
+                    d = sd * sgn               # negative once the centre is past the face
+                    nx = -sgn * tri_n[t, 0]
+                    ny = -sgn * tri_n[t, 1]
+                    nz = -sgn * tri_n[t, 2]
+                    wside[e] = sgn
+                elif keep:
+                    # edge / vertex: drop it if a triangle sharing that feature is closer
+                    # (then this point is not a local minimum of the distance) or equally close
+                    # (the same contact seen twice) as a face contact or with a lower index. A
+                    # face always wins a tie: a sphere within round-off of an edge sees the face
+                    # of one triangle and the edge of the other at the same distance
+                    for m in range(e0, e1):
+                        if m == e or wall_type[wc_wall[m]] != W_MESH:
+                            continue
+                        dm = e_d[m]
+                        if dm >= r:
+                            continue
+                        tm = wc_elem[m]
+                        if not _feature_in(t, feat, tri_vid, tm):
+                            continue
+                        if dm < d - 1e-12 * r or (abs(dm - d) <= 1e-12 * r
+                                                  and (e_feat[m] == 0 or tm < t)):
+                            keep = False
+                            break
+                    if keep and d > 0.0:
+                        nx = (e_cp[e, 0] - px) / d
+                        ny = (e_cp[e, 1] - py) / d
+                        nz = (e_cp[e, 2] - pz) / d
+                    else:
+                        keep = False
+                if keep:
+                    delta = r - d
+                else:
+                    wside[e] = 0
+                if tang:
+                    fresh = whist[e, 0] == 0.0 and whist[e, 1] == 0.0 and whist[e, 2] == 0.0
+                    if keep and fresh:
+                        started = True
+                    elif not keep and not fresh:
+                        ended = True
+                e_del[e] = delta
+                e_cp[e, 0] = nx
+                e_cp[e, 1] = ny
+                e_cp[e, 2] = nz
+            if tang and started and ended:
+                # pass 3: a contact that moved onto a neighbouring triangle of the same mesh
+                # keeps its tangential spring. A new contact (zero history) takes the history of
+                # a contact of this sphere that ended this step on a triangle sharing a vertex
+                # with it (history is non-zero only while a contact lasts)
+                for e in range(e0, e1):
+                    w = wc_wall[e]
+                    if wall_type[w] != W_MESH or e_del[e] <= 0.0:
+                        continue
+                    if whist[e, 0] != 0.0 or whist[e, 1] != 0.0 or whist[e, 2] != 0.0:
+                        continue
+                    for m in range(e0, e1):
+                        if m == e or wc_wall[m] != w or e_del[m] > 0.0:
+                            continue
+                        if whist[m, 0] == 0.0 and whist[m, 1] == 0.0 and whist[m, 2] == 0.0:
+                            continue
+                        if not _share_vertex(wc_elem[e], wc_elem[m], tri_vid):
+                            continue
+                        whist[e, 0] = whist[m, 0]
+                        whist[e, 1] = whist[m, 1]
+                        whist[e, 2] = whist[m, 2]
+                        whist[m, 0] = 0.0
+                        whist[m, 1] = 0.0
+                        whist[m, 2] = 0.0
+                        break
         b = sbody[s]
         for e in range(e0, e1):
             w = wc_wall[e]
@@ -448,48 +549,10 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                             ny = -ry / rho
                             nz = -rz / rho
             elif has_mesh:
-                t = wc_elem[e]
-                feat = e_feat[e]
-                d = e_d[e]
-                keep = d < r
-                if keep and feat == 0:
-                    # signed distance to the face plane; remember the side a contact starts on
-                    sd = ((px - tri_v[t, 0, 0]) * tri_n[t, 0] + (py - tri_v[t, 0, 1]) * tri_n[t, 1]
-                          + (pz - tri_v[t, 0, 2]) * tri_n[t, 2])
-                    sgn = wside[e]
-                    if sgn == 0:
-                        sgn = 1 if sd >= 0.0 else -1
-                    d = sd * sgn               # negative once the centre is past the face
-                    nx = -sgn * tri_n[t, 0]
-                    ny = -sgn * tri_n[t, 1]
-                    nz = -sgn * tri_n[t, 2]
-                    wside[e] = sgn
-                elif keep:
-                    # edge / vertex: drop it if a triangle sharing that feature is closer
-                    # (then this point is not a local minimum of the distance) or equally close
-                    # with a lower index (the same contact seen twice)
-                    for m in range(e0, e1):
-                        if m == e or wall_type[wc_wall[m]] != W_MESH:
-                            continue
-                        dm = e_d[m]
-                        if dm >= r:
-                            continue
-                        tm = wc_elem[m]
-                        if not _feature_in(t, feat, tri_vid, tm):
-                            continue
-                        if dm < d - 1e-12 * r or (abs(dm - d) <= 1e-12 * r and tm < t):
-                            keep = False
-                            break
-                    if keep and d > 0.0:
-                        nx = (e_cp[e, 0] - px) / d
-                        ny = (e_cp[e, 1] - py) / d
-                        nz = (e_cp[e, 2] - pz) / d
-                    else:
-                        keep = False
-                if keep:
-                    delta = r - d
-                else:
-                    wside[e] = 0
+                delta = e_del[e]                   # from pass 2; e_cp holds the normal now
+                nx = e_cp[e, 0]
+                ny = e_cp[e, 1]
+                nz = e_cp[e, 2]
             if delta <= 0.0:
                 whist[e, 0] = 0.0
                 whist[e, 1] = 0.0

@@ -606,6 +606,7 @@ class Simulation:
         self.e_d = self._pooled("e_d", E)
         self.e_cp = self._pooled("e_cp", E, (3,))
         self.e_feat = self._pooled("e_feat", E, (), np.int64)
+        self.e_del = self._pooled("e_del", E)
         self.wact = self._pooled("wact", E, (), np.int8)
         n = E if self.f_wear else 0
         self.wfn = self._pooled("wfn", n)
@@ -927,7 +928,7 @@ class Simulation:
                         self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
                         self.wall_type, self.wall_mat, self.wall_geo, self.wall_vel, self.wall_om,
                         self.wall_pt, self.tri_v, self.tri_n, self.tri_vid, self.e_d, self.e_cp,
-                        self.e_feat, self.spos, self.srad, self.sbody, self.smat, self.svel,
+                        self.e_feat, self.e_del, self.spos, self.srad, self.sbody, self.smat, self.svel,
                         self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
                         self.sF, self.sT, self.sovl, self.wfn, self.wvt, self.wvn, self.wcp,
                         self.wnrm, self.wact, self.wear_pp_s, self.wear_pw_s)

@@ -182,3 +182,47 @@ def test_rotating_drum_surface_velocity():
     assert np.linalg.norm(v_cp - v_wall) < 1e-3 * np.linalg.norm(v_wall)
     assert abs(np.arctan2(x[1], x[0])) < math.pi           # stays in the drum
     assert np.linalg.norm(x) == pytest.approx(R - r, abs=5e-6)
+
+
+# ------------------------------------------------------------------ history across mesh edges
+def _drag_across(tmp_path, kind):
+    """A resting sphere dragged slowly along x (velocity set, spin held at zero each step) over
+    a floor; on the two-triangle mesh its contact crosses the diagonal x = y at x = 0. The
+    spring stays below the Coulomb cap, so F_t grows linearly throughout. Returns F_x per step
+    and the triangle in contact per step (-1 on the plane)."""
+    R = 1.1e-3
+    wall = floor() if kind == "plane" else mesh_wall(tmp_path, grid_mesh(1, 0.04))
+    m = 1550 * 4 / 3 * math.pi * R ** 3
+    Es = effective_E(2.5e6, 0.25, 1e30, 0.3)
+    d_static = (m * 9.81 / (4 / 3 * Es * math.sqrt(R))) ** (2 / 3)
+    x0 = -1.5e-7
+    sc = make_scene([sphere([x0, 0.0, R - d_static])], [wall], mats=[RICE, RIGID],
+                    effects=["hertz_mindlin", "coulomb_friction", "gravity"], e=0.2, mu=0.5,
+                    dt=1e-5)
+    sim = Simulation(sc, threads=1)
+    sim.step(300)                                       # settle at rest (no tangential motion)
+    v = 1e-4                                            # 1 nm per step: 300 steps = 0.3 um
+    fx, tri = [], []
+    for _ in range(300):
+        sim.bvel[0, 0], sim.bvel[0, 1] = v, 0.0
+        sim.bL[0] = 0.0
+        sim.bomega[0] = 0.0
+        sim.step()
+        fx.append(float(sim.sF[0, 0]))
+        act = np.nonzero(sim.wact == 1)[0]
+        assert len(act) == 1
+        tri.append(int(sim.wc_elem[act[0]]) if kind == "mesh" else -1)
+    return np.array(fx), np.array(tri), m * 9.81 * 0.5
+
+
+def test_tangential_spring_survives_a_mesh_edge(tmp_path):
+    fp, _, cap = _drag_across(tmp_path, "plane")
+    fm, tri, _ = _drag_across(tmp_path, "mesh")
+    assert len(set(tri.tolist())) == 2                  # the contact moved to the other triangle
+    k = int(np.argmax(tri != tri[0]))                   # first step on the second triangle
+    assert 100 < k < 200
+    assert np.all(np.abs(fp) < cap)                     # stuck: the spring never reached mu F_n
+    assert abs(fp[-1]) > 50 * abs(fp[0] - fp[1])        # and it grew well past one step's worth
+    # the same tangential force as on the plane, before, at and after the crossing (without the
+    # history transfer it fell to one step's worth of spring on the new triangle)
+    assert np.allclose(fm, fp, rtol=1e-6, atol=1e-6 * abs(fp).max())
