@@ -684,8 +684,8 @@ class Simulation:
                 tclist = np.zeros(0, np.int64)
             wc = self._pooled("wcounts", S, (), np.int64)      # written for every sphere
             dummy_i = np.zeros(0, np.int64)
-            bw = self._pooled("wall_rows", S, (self._wall_width,), np.int64)
-            be = self._pooled("elem_rows", S, (self._wall_width,), np.int64)
+            bw = self._pooled("wall_rows", S, (self._wall_width,), np.int32)     # int32: half the memory of the widest rows
+            be = self._pooled("elem_rows", S, (self._wall_width,), np.int32)
             NB.wall_candidates(False, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
                                self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
                                self.wstart, dummy_i, dummy_i, wc, self.tri_wall, bw, be)
@@ -699,7 +699,7 @@ class Simulation:
             if wmax <= self._wall_width:
                 NB.compact_rows2(bw, be, wc, wstart, wc_wall, wc_elem)
             else:
-                nb = np.zeros((0, 1), np.int64)
+                nb = np.zeros((0, 1), np.int32)
                 NB.wall_candidates(True, self.spos, self.srad, cell, self.wall_type, self.wall_geo,
                                    self.analytic_walls, tcstart, tclist, self.tri_v, self.skin,
                                    wstart, wc_wall, wc_elem, wc, self.tri_wall, nb, nb)
@@ -744,7 +744,7 @@ class Simulation:
     def _apply_body_perm(self, bp):
         """Slot b takes the body now in slot bp[b]; spheres, neighbour rows and histories follow.
         Only what a rebuild carries over is permuted (rows, partners, histories, wall sides):
-        both callers replace the transposed list and the per-contact outputs right after
+        both callers replace the scatter plan and the per-contact outputs right after
         (`_rebuild` builds new ones, `restore` loads them)."""
         ns = np.diff(self.bs_start)
         ns_new = ns[bp]

@@ -226,3 +226,26 @@ def test_tangential_spring_survives_a_mesh_edge(tmp_path):
     # the same tangential force as on the plane, before, at and after the crossing (without the
     # history transfer it fell to one step's worth of spring on the new triangle)
     assert np.allclose(fm, fp, rtol=1e-6, atol=1e-6 * abs(fp).max())
+
+
+def test_list_rebuild_with_overflowing_scratch_rows_gives_the_same_lists(tmp_path):
+    """The one-pass scans keep the first W partners / wall candidates of each sphere in
+    scratch rows and fall back to a counting pass when a row overflows: both paths must
+    give the same lists (the scratch rows are int32)."""
+    rng = np.random.default_rng(5)
+    R = 1.1e-3
+    pts = np.column_stack([rng.uniform(-0.004, 0.004, (40, 2)), rng.uniform(R, 3 * R, 40)])
+    parts = [sphere(p.tolist()) for p in pts]
+    wall = mesh_wall(tmp_path, grid_mesh(8, 0.01))          # 1.25 mm squares: many candidates
+    lists = []
+    for width in (64, 1):
+        sim = Simulation(make_scene(parts, [wall, floor(z=-0.0001)], mats=[RICE, RIGID],
+                                    effects=["hertz"], gravity=(0, 0, 0),
+                                    extra_sim={"max_overlap_fraction": 1.9}), threads=1)
+        sim._pair_width = sim._wall_width = width
+        sim._rebuild()
+        lists.append([a.copy() for a in (sim.pstart, sim.pj, sim.wstart, sim.wc_wall, sim.wc_elem)])
+        if width == 1:
+            assert np.diff(sim.pstart).max() > 1 and np.diff(sim.wstart).max() > 1   # overflowed
+    for a, b in zip(*lists):
+        assert np.array_equal(a, b)
