@@ -582,15 +582,19 @@ class Simulation:
             pool[name] = a
         return a[:n]
 
-    def _plan_scatter(self):
+    def _plan_scatter(self, cbound=None):
         """Chunks and halo rows of the pair kernel for the current lists (neighbors.scatter_plan),
         and the accumulator: one 64-byte row per sphere (kernels.AC_*) plus one per halo row.
-        Made after every rebuild and restore; it depends on the lists only."""
+        Made after every rebuild, with chunks cut by the work at that moment, and on restore
+        with the saved chunk bounds `cbound` (the order of the force sums depends on them, so
+        a resumed run continues bit for bit)."""
         S = self.S
         P = len(self.pj)
-        cum = self._pooled("row_work", S + 1, (), np.int64)
-        NB.row_work(self.pstart, self.pj, self.spos, self.srad, cum)
-        self.cbound = NB.chunk_bounds(cum, NB.n_chunks(P))
+        if cbound is None:
+            cum = self._pooled("row_work", S + 1, (), np.int64)
+            NB.row_work(self.pstart, self.pj, self.spos, self.srad, cum)
+            cbound = NB.chunk_bounds(cum, NB.n_chunks(P))
+        self.cbound = cbound
         self.tgt = self._pooled("tgt", P, (), np.int64)
         self.hbase = self._pooled("hbase", len(self.cbound), (), np.int64)
         hj = self._pooled("hj", P, (), np.int64)
@@ -1084,6 +1088,7 @@ class Simulation:
         d["wall_phase"] = self.wall_phase.copy()
         d["body_id"] = self.body_id.copy()
         d["last_sort_step"] = self._last_sort_step
+        d["cbound"] = self.cbound.copy()
         return d
 
     def restore(self, d):
@@ -1130,7 +1135,11 @@ class Simulation:
         P = len(self.pi)
         povl, wact = self.povl, self.wact
         self._alloc_pair_out(P)
-        self._plan_scatter()
+        cb = np.asarray(d["cbound"], np.int64) if "cbound" in d else None
+        if cb is not None and not (cb.ndim == 1 and len(cb) >= 2 and cb[0] == 0 and cb[-1] == self.S
+                                   and np.all(np.diff(cb) >= 0)):
+            raise ValueError("state's pair-kernel chunks (cbound) do not match the scene")
+        self._plan_scatter(cb)          # states saved before session 4 have none: cut afresh
         self._alloc_wall_out(len(self.wc_wall))
         self.povl[:] = povl
         self.wact[:] = wact

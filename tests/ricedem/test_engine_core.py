@@ -153,7 +153,10 @@ def test_same_result_for_1_and_2_threads():
     assert np.array_equal(res[0][0], res[1][0]) and np.array_equal(res[0][1], res[1][1])
 
 
-def test_checkpoint_resume_is_exact(tmp_path):
+def test_checkpoint_resume_is_exact(tmp_path, monkeypatch):
+    # several pair-kernel chunks, so that the resumed run must also cut them as the first did
+    from ricedem.engine import neighbors as NB
+    monkeypatch.setattr(NB, "n_chunks", lambda P: 7)
     a = Simulation(_bed())
     a.step(300)
     b = Simulation(_bed())
@@ -161,6 +164,7 @@ def test_checkpoint_resume_is_exact(tmp_path):
     b.save_checkpoint(tmp_path / "ck.npz")
     c = Simulation(_bed())
     c.load_checkpoint(tmp_path / "ck.npz")
+    assert np.array_equal(c.cbound, b.cbound)          # the same chunks, not cut afresh
     c.step(150)
     assert c.step_count == 300
     assert np.array_equal(a.bpos, c.bpos) and np.array_equal(a.bvel, c.bvel)
