@@ -61,6 +61,8 @@ def _prefer_openmp():
 _prefer_openmp()
 
 from ..contact.hertz import normal_force
+from ..contact.params import E_STAR as _E, G_STAR as _G, GAM_N as _GN, GAM_T as _GT  # table columns
+from ..contact.params import MU as _MU, MU_R as _MUR
 from ..contact.rolling import rolling_torque
 from ..contact.tangential import tangential_force
 
@@ -69,9 +71,6 @@ from ..contact.tangential import tangential_force
 # by round-off only. NaN and infinity stay IEEE ('nnan'/'ninf' are not given), so the
 # stability guard still sees a NaN.
 _FM = {"contract", "arcp", "nsz"}
-
-# pair-table columns (see contact/params.py)
-_E, _G, _MU, _MUR, _GN, _GT = 0, 1, 3, 4, 6, 7
 
 # wall types and geometry columns
 W_PLANE, W_CYL, W_MESH = 0, 1, 2
@@ -253,8 +252,7 @@ def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spo
             acc[i, AC_T] += stx
             acc[i, AC_T + 1] += sty
             acc[i, AC_T + 2] += stz
-            if sov > acc[i, AC_OVL]:
-                acc[i, AC_OVL] = sov
+            acc[i, AC_OVL] = sov               # only row i's own pairs set it
             if wear:
                 acc[i, AC_WEAR] += swp
 
