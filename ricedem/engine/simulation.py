@@ -37,6 +37,7 @@ class State:
         self._sim = sim
 
     pos = property(lambda s: s._sim.bpos)
+    id = property(lambda s: s._sim.body_id)      # the scene's id of the body in each slot
     vel = property(lambda s: s._sim.bvel)
     omega = property(lambda s: s._sim.bomega)
     quat = property(lambda s: s._sim.bquat)
@@ -71,6 +72,19 @@ class Spheres:
     pos = property(lambda s: s._sim.spos)
     radius = property(lambda s: s._sim.srad)
     body = property(lambda s: s._sim.sbody)
+    offset = property(lambda s: s._sim.soff)     # centre in its body's principal frame
+
+    @property
+    def wear_work_pp(self):
+        """Per sphere: sum of Fn |vt| dt over its pair contacts since the start (J; "wear" effect)."""
+        sim = self._sim
+        return sim.wear_pp_s if sim.f_wear else np.zeros(sim.S)
+
+    @property
+    def wear_work_pw(self):
+        """Per sphere and wall: sum of Fn |vt| dt over its wall contacts (J; "wear" effect)."""
+        sim = self._sim
+        return sim.wear_pw_s[:, :sim.W] if sim.f_wear else np.zeros((sim.S, sim.W))
 
 
 class ContactSample:

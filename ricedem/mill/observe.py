@@ -11,8 +11,13 @@ generated in the hopper with the shaft at rest, the shaft starting at
    steps into :class:`ricedem.stats.ContactStatistics`;
 3. at the end detects the macroscopic steady state from the mean speed
    (:func:`ricedem.stats.detect_steady_state`), averages only after it and
-   writes regions.csv, porosity.csv, velocity_pdf.csv, grain_wear.csv and
-   the mill's part of summary.json;
+   writes regions.csv, porosity.csv, velocity_pdf.csv, grain_wear.csv,
+   grain_wear_convergence.csv (the per-grain wear's spread against the
+   window length, :mod:`ricedem.stats.circulation`) and the mill's part of
+   summary.json; with ``wear_profile = true`` also wear_profile.csv: the
+   wear charged to each sphere of the grain's clump (its slot along the long
+   axis) per contact type, from the samples, beside the engine's exact
+   per-sphere integrals (whole mill) as a check;
 4. saves its own state next to the engine's checkpoints so a resumed run
    continues the statistics.
 """
@@ -25,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ricedem.stats import ContactStatistics, Regions, detect_steady_state
+from ricedem.stats import ContactStatistics, Regions, circulation, detect_steady_state, wall_types
+from ricedem.stats.profile import slot_layout, slot_work
 
 from .dimensions import MillDimensions
 from .output import mill_summary, write_all
@@ -36,7 +42,7 @@ STATE_FILE = "mill_observer_state.pkl"
 DEFAULTS = {
     "archard_k": 0.04, "hardness": 50.0e6, "region_height": 0.010, "n_regions": 8,
     "steady_window": 0.25, "steady_rel_tol": 0.05, "n_blocks": 10, "breakage_speed": 10.0,
-    "timeseries_every": 0.005, "pdf_v_max": 12.0, "pdf_bins": 1200,
+    "timeseries_every": 0.005, "pdf_v_max": 12.0, "pdf_bins": 1200, "wear_profile": False,
 }
 
 
@@ -96,10 +102,18 @@ class MillObserver:
         parts = [w.part for w in sim.walls]
         n_bodies = len(sim.state.pos)
         self.particle_volume = self._grain_volume(sim)
+        self.layout = None
+        if p["wear_profile"]:
+            tpl = self._grain_template(sim)
+            self.layout = slot_layout(tpl.offsets, tpl.radii)
+        self.wall_type = wall_types(parts)
+        self.profile_exact: list = []           # (t, (slots, 4) cumulative J) at the timeseries times
         self.stats = ContactStatistics(
             self.regions, parts, n_bodies, sim.dt, region_volume=vols,
             particle_volume=self.particle_volume, k=float(p["archard_k"]), h=float(p["hardness"]),
-            rho=self._grain_density(sim, scene_data), pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]))
+            rho=self._grain_density(sim, scene_data), pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]),
+            n_slots=self.layout.n if self.layout is not None else 0)
+        self.grain_mass = self.particle_volume * self.stats.rho
         self.stats.pdf.threshold = float(p["breakage_speed"])
         rmin = getattr(sim, "rmin", None)
         if rmin:
@@ -174,10 +188,24 @@ class MillObserver:
                 row["wear_work_pw_J"] = float(np.sum(ww_pw))
             self.timeseries.append(row)
             self._next_ts = t + float(self.p["timeseries_every"]) - 1e-12
+            if self.layout is not None:
+                sp = sim.spheres
+                slots = self.layout.slots_of(sp.offset)
+                self.profile_exact.append((t, slot_work(slots, sp.wear_work_pp, sp.wear_work_pw,
+                                                        self.wall_type, self.layout.n)))
         if t >= self.shaft_start:
+            si = sj = None
+            if self.layout is not None:
+                off = sim.spheres.offset
+                si = self.layout.slots_of(off[contacts.sphere_i])
+                sj = np.where(contacts.sphere_j >= 0,
+                              self.layout.slots_of(off[np.maximum(contacts.sphere_j, 0)]), -1)
+            ids = getattr(st, "id", None)
             self.stats.add_sample(t, contacts.body_i, contacts.body_j, contacts.wall, contacts.point,
                                   contacts.fn, contacts.vt, contacts.vn, grain_pos=st.pos[act],
-                                  normal=getattr(contacts, "normal", None))
+                                  normal=getattr(contacts, "normal", None), slot_i=si, slot_j=sj,
+                                  grain_ids=(np.asarray(ids)[act] if ids is not None
+                                             else np.nonzero(act)[0]))
         if self.ck_steps and sim.step_count % self.ck_steps == 0:
             self.save_state(sim)       # same step as the engine's checkpoint
 
@@ -232,11 +260,71 @@ class MillObserver:
                              "pp_counted_twice": True},
                  "mill_dimensions": self.dims.to_dict(), "resumed_from_s": self.resumed_from}
         extra.update(self.exact_whole_mill(res["t_first"]))
+        conv = self._circulation(res)
+        profile = self._profile(res)
+        if conv is not None:
+            extra["grain_wear_circulation"] = conv[0]
+        if profile is not None:
+            extra["wear_profile"] = profile["summary"]
         summary = mill_summary(res, steady, extra)
-        write_all(self.out, res, self.timeseries, summary)
+        write_all(self.out, res, self.timeseries, summary,
+                  convergence=conv[1] if conv is not None else None,
+                  profile=profile["rows"] if profile is not None else None)
         self.result = res
         self.summary_extra = summary
         return summary
+
+    def _circulation(self, res: dict):
+        """Per-grain wear spread against window length (summary block, table), or None."""
+        w = res["grain_chunk_volume_m3"]
+        if w.shape[0] < 4:
+            warnings.warn(f"mill observer: {w.shape[0]} chunks of {res['chunk_s']:.3g} s in the averaging "
+                          "window; no per-grain wear spread (grain_wear_convergence.csv) computed. Run longer.")
+            return None
+        pres = res["grain_chunk_presence"]
+        return circulation.analyse(w, res["chunk_s"], pres if pres.shape == w.shape else None, self.grain_mass)
+
+    def _profile(self, res: dict):
+        """The wear profile along the grain (rows of wear_profile.csv, summary block), or None."""
+        if self.layout is None or "wear_profile_m3_s" not in res:
+            return None
+        lay = self.layout
+        prof = np.asarray(res["wear_profile_m3_s"])                 # (slots, 3) sampled, chamber
+        seg = lay.segments_rel()
+        exact = None
+        rows_t = [(t, a) for t, a in self.profile_exact if t >= res["t_first"] - 1e-12]
+        if len(rows_t) >= 2 and rows_t[-1][0] > rows_t[0][0]:
+            span = rows_t[-1][0] - rows_t[0][0]
+            exact = (rows_t[-1][1] - rows_t[0][1]) * self.stats.k / self.stats.h / span   # m3/s
+        total = float(prof.sum())
+        names = ("pp", "pr", "ps")
+        rows = []
+        for k in range(lay.n):
+            r = {"slot": k, "axial_m": float(lay.axial[k]), "axial_rel": float(lay.axial[k] / lay.half_length),
+                 "sphere_radius_m": float(lay.radii[k]), "segment_lo_rel": float(seg[k, 0]),
+                 "segment_hi_rel": float(seg[k, 1])}
+            for c, name in enumerate(names):
+                r[f"{name}_m3_s"] = float(prof[k, c])
+            r["total_m3_s"] = float(prof[k].sum())
+            r["share"] = float(prof[k].sum() / total) if total > 0 else float("nan")
+            for c, name in enumerate(names + ("other",)):
+                r[f"exact_whole_mill_{name}_m3_s"] = float(exact[k, c]) if exact is not None else float("nan")
+            rows.append(r)
+        ends = [0, lay.n - 1] if lay.n > 1 else [0]
+        share = {name: (prof[:, c] / prof[:, c].sum()).tolist() if prof[:, c].sum() > 0 else None
+                 for c, name in enumerate(names)}
+        share["all"] = (prof.sum(axis=1) / total).tolist() if total > 0 else None
+        summ = {"n_slots": lay.n, "axial_rel": (lay.axial / lay.half_length).tolist(),
+                "half_length_m": lay.half_length, "share": share,
+                "end_share": {name: (float(sum(share[name][e] for e in ends)) if share[name] else None)
+                              for name in share},
+                "method": "sampled chamber contacts charged to the touching sphere's slot along the grain's "
+                          "long axis (ricedem/stats/profile.py); exact whole-mill per-sphere integrals beside"}
+        if exact is not None:
+            ex = exact[:, :3]
+            summ["exact_whole_mill_share"] = {name: (ex[:, c] / ex[:, c].sum()).tolist() if ex[:, c].sum() > 0
+                                              else None for c, name in enumerate(names)}
+        return {"rows": rows, "summary": summ}
 
     def on_end(self, sim) -> None:
         self.finish()
@@ -247,7 +335,7 @@ class MillObserver:
     def save_state(self, sim, path=None) -> Path:
         path = Path(path or self.out / STATE_FILE)
         state = {"t": float(sim.t), "step": int(sim.step_count), "stats": self.stats.state_dict(),
-                 "timeseries": self.timeseries, "next_ts": self._next_ts}
+                 "timeseries": self.timeseries, "next_ts": self._next_ts, "profile_exact": self.profile_exact}
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
         with open(tmp, "wb") as fh:
@@ -270,6 +358,7 @@ class MillObserver:
         self.stats.load_state_dict(state["stats"])
         self.timeseries = state["timeseries"]
         self._next_ts = state["next_ts"]
+        self.profile_exact = [(t, a) for t, a in state.get("profile_exact", []) if t <= float(sim.t) + 1e-12]
         self.resumed_from = float(sim.t)
         return True
 

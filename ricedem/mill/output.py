@@ -70,6 +70,25 @@ def write_grain_wear(out: Path, res: dict) -> None:
            [[i, _fmt(v)] for i, v in enumerate(res["grain_volume_rate_m3_s"])])
 
 
+CONVERGENCE_COLUMNS = ["window_s", "cv_measured", "zero_share_measured", "cv_model"]
+PROFILE_COLUMNS = ["slot", "axial_m", "axial_rel", "sphere_radius_m", "segment_lo_rel", "segment_hi_rel",
+                   "pp_m3_s", "pr_m3_s", "ps_m3_s", "total_m3_s", "share",
+                   "exact_whole_mill_pp_m3_s", "exact_whole_mill_pr_m3_s", "exact_whole_mill_ps_m3_s",
+                   "exact_whole_mill_other_m3_s"]
+
+
+def write_convergence(out: Path, rows: list[dict]) -> None:
+    """grain_wear_convergence.csv: the per-grain wear's spread against the window length."""
+    _write(out / "grain_wear_convergence.csv", CONVERGENCE_COLUMNS,
+           [[_fmt(r[k]) for k in CONVERGENCE_COLUMNS] for r in rows])
+
+
+def write_profile(out: Path, rows: list[dict]) -> None:
+    """wear_profile.csv: wear by slot (sphere) along the grain and contact type."""
+    _write(out / "wear_profile.csv", PROFILE_COLUMNS,
+           [[r[k] if k == "slot" else _fmt(r[k]) for k in PROFILE_COLUMNS] for r in rows])
+
+
 def write_timeseries(out: Path, rows: list[dict]) -> None:
     if not rows:
         raise ValueError("write_timeseries: no rows")
@@ -117,7 +136,8 @@ def _jsonable(x):
     return x
 
 
-def write_all(out: Path, res: dict, timeseries: list[dict], summary: dict) -> None:
+def write_all(out: Path, res: dict, timeseries: list[dict], summary: dict, *,
+              convergence: list[dict] | None = None, profile: list[dict] | None = None) -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_regions(out, res)
@@ -126,4 +146,8 @@ def write_all(out: Path, res: dict, timeseries: list[dict], summary: dict) -> No
     write_velocity_pdf(out, res)
     write_grain_wear(out, res)
     write_timeseries(out, timeseries)
+    if convergence:
+        write_convergence(out, convergence)
+    if profile:
+        write_profile(out, profile)
     (out / "mill_summary.json").write_text(json.dumps(summary, indent=2))

@@ -17,7 +17,12 @@ Definitions (see docs/mill.md):
   in g/s.  Only contacts inside the 8 chamber regions count (the seed:
   'for each contact in the milling chamber');
 * grain wear: each grain's own ``K/H * Fn * |vt|`` from its chamber
-  contacts, time-averaged (m3/s); summed over grains it equals the total.
+  contacts, time-averaged (m3/s); summed over grains it equals the total;
+* wear profile (with ``n_slots``): the same charged to the sphere of the
+  clump that touched (its slot along the grain's long axis), per contact
+  type, summed over grains (m3/s);
+* chamber presence (with grain ids): per chunk, each grain's share of the
+  samples with its centre in the regions (for :mod:`.circulation`).
 """
 from __future__ import annotations
 
@@ -54,7 +59,8 @@ class ContactStatistics:
     def __init__(self, regions: Regions, wall_parts, n_grains: int, dt: float, *,
                  region_volume=None, particle_volume=None,
                  k: float = K_RICE, h: float = H_RICE, rho: float = RHO_RICE,
-                 pdf_v_max: float = 12.0, pdf_bins: int = 1200, wall_shift: float = 0.3e-3):
+                 pdf_v_max: float = 12.0, pdf_bins: int = 1200, wall_shift: float = 0.3e-3,
+                 n_slots: int = 0):
         if not dt > 0:
             raise ValueError(f"ContactStatistics: dt must be > 0, got {dt}")
         self.regions = regions
@@ -67,6 +73,7 @@ class ContactStatistics:
         self.particle_volume = particle_volume
         self.pdf_v_max, self.pdf_bins = pdf_v_max, pdf_bins
         self.wall_shift = float(wall_shift)
+        self.n_slots = int(n_slots)
         self.t: list[float] = []
         self._count: list[np.ndarray] = []
         self._fn: list[np.ndarray] = []
@@ -84,6 +91,8 @@ class ContactStatistics:
 
     def _open_chunk(self) -> None:
         self._chunk_grain = np.zeros(self.n_grains)
+        self._chunk_presence = np.zeros(self.n_grains)
+        self._chunk_profile = np.zeros((self.n_slots, N_TYPES))
         self.pdf = VelocityHistogram(self.pdf_v_max, self.pdf_bins)
         self._chunk_first = len(self.t)
 
@@ -91,7 +100,9 @@ class ContactStatistics:
         """End the current chunk (a later averaging window may start here)."""
         if len(self.t) > self._chunk_first:
             self._chunks.append({"first": self._chunk_first, "t0": self.t[self._chunk_first],
-                                 "grain": self._chunk_grain, "pdf_counts": self.pdf.counts,
+                                 "n": len(self.t) - self._chunk_first,
+                                 "grain": self._chunk_grain, "presence": self._chunk_presence,
+                                 "profile": self._chunk_profile, "pdf_counts": self.pdf.counts,
                                  "pdf_n": self.pdf.n, "pdf_above": self.pdf.above,
                                  "pdf_overflow": self.pdf.overflow})
         self._open_chunk()
@@ -112,13 +123,17 @@ class ContactStatistics:
         return len(self.t)
 
     def add_sample(self, t: float, body_i, body_j, wall, point, fn, vt, vn, grain_pos=None,
-                   normal=None) -> None:
+                   normal=None, slot_i=None, slot_j=None, grain_ids=None) -> None:
         """Add one snapshot of all active contacts (and optionally grain centres).
 
         A wall contact's point lies on the wall, e.g. exactly on the screen,
         where it cannot tell a grain inside the chamber from one outside it.
         With ``normal`` (unit, from the particle into the wall) such a contact
         is placed ``wall_shift`` back into its particle for the region test.
+        ``slot_i``/``slot_j``: the slot (0 .. n_slots-1, or -1 for none) of
+        the touching sphere in each grain, for the wear profile.
+        ``grain_ids``: the ids of the grains at ``grain_pos``, for the
+        per-grain chamber presence.
         """
         nr = self.regions.n
         body_i = np.asarray(body_i, dtype=np.int64)
@@ -156,12 +171,32 @@ class ContactStatistics:
         self._chunk_grain += np.bincount(gi, weights=r, minlength=self.n_grains)
         pp = gj >= 0
         self._chunk_grain += np.bincount(gj[pp], weights=r[pp], minlength=self.n_grains)
+        if self.n_slots and slot_i is not None:
+            self._add_profile(ctype[in_ch], r, np.asarray(slot_i)[in_ch],
+                              None if slot_j is None else np.asarray(slot_j)[in_ch], pp)
         if grain_pos is not None:
-            self._grains_in.append(self.regions.count_per_region(np.asarray(grain_pos)).astype(np.float64))
+            greg = self.regions.index(np.asarray(grain_pos, dtype=np.float64))
+            self._grains_in.append(np.bincount(greg[greg >= 0], minlength=self.regions.n)[: self.regions.n]
+                                   .astype(np.float64))
             self._grains_t.append(float(t))
+            if grain_ids is not None:
+                ids = np.asarray(grain_ids, dtype=np.int64)[greg >= 0]
+                self._chunk_presence += np.bincount(ids, minlength=self.n_grains)[: self.n_grains]
         self.t.append(float(t))
         if len(self.t) - self._chunk_first >= self.chunk_samples:
             self.close_chunk()
+
+    def _add_profile(self, ctype, rate, si, sj, pp) -> None:
+        """Charge each in-chamber contact's wear to the slot of the sphere that touched."""
+        ns = self.n_slots
+        ok = (si >= 0) & (si < ns)
+        key = si[ok] * N_TYPES + ctype[ok]
+        self._chunk_profile += np.bincount(key, weights=rate[ok], minlength=ns * N_TYPES).reshape(ns, N_TYPES)
+        if sj is not None:
+            okj = pp & (sj >= 0) & (sj < ns)
+            key = sj[okj] * N_TYPES + ctype[okj]
+            self._chunk_profile += np.bincount(key, weights=rate[okj],
+                                               minlength=ns * N_TYPES).reshape(ns, N_TYPES)
 
     def result(self, n_blocks: int = 10, t_from: float = -np.inf) -> dict:
         """Reduce the samples taken at ``t >= t_from``: per-region tables,
@@ -223,7 +258,14 @@ class ContactStatistics:
             "vn_mode_m_s": pdf.mode(),
             "vn_mean_m_s": pdf.mean(),
             "n_contacts_sampled": pdf.n,
+            # per chunk (rows) and grain: wear volume (m3) and share of samples in the chamber; the
+            # last chunk may be shorter than the others and is left out of these series
+            "chunk_s": self.chunk_samples * self._sample_interval(),
+            "grain_chunk_volume_m3": self._chunk_series(chunks, "grain", scale=self._sample_interval()),
+            "grain_chunk_presence": self._chunk_series(chunks, "presence", scale=None),
         }
+        if self.n_slots:
+            out["wear_profile_m3_s"] = np.sum([c["profile"] for c in chunks if "profile" in c], axis=0) / ns
         sel = [g for g, tg in zip(self._grains_in, self._grains_t) if tg >= t0]
         if sel:
             gcount = np.stack(sel)
@@ -234,3 +276,18 @@ class ContactStatistics:
                 out["porosity"] = porosity(mc, self.region_volume, self.particle_volume)
                 out["porosity_err"] = mc_err * self.particle_volume / self.region_volume
         return out
+
+    def _sample_interval(self) -> float:
+        """Time between samples (s), from the sample times."""
+        if len(self.t) < 2:
+            return self.dt
+        return float(np.median(np.diff(self.t)))
+
+    def _chunk_series(self, chunks, key, scale):
+        """(chunks, grains) array of a per-chunk per-grain sum over the full-length chunks;
+        ``scale`` multiplies (rate sums -> volumes), ``None`` divides by the chunk's samples."""
+        full = [c for c in chunks if c.get("n", self.chunk_samples) == self.chunk_samples and key in c]
+        if not full:
+            return np.zeros((0, self.n_grains))
+        a = np.stack([c[key] for c in full])
+        return a * scale if scale is not None else a / self.chunk_samples

@@ -91,3 +91,27 @@ def test_smoke_resume_matches_uninterrupted(smoke, tmp_path):
     assert res["steps"] == full["steps"]
     assert res["abrasion_rate_g_s"]["total"] == pytest.approx(full["abrasion_rate_g_s"]["total"], rel=1e-6)
     assert res["steady_state_s"] == pytest.approx(full["steady_state_s"])
+
+
+def test_smoke_wear_profile_and_convergence(smoke):
+    """wear_profile.csv: the sampled chamber wear per sphere of the clump sums to the run's rates
+    (pp counted on both grains); grain_wear_convergence.csv and the circulation block exist."""
+    out, summ = smoke
+    with open(out / "wear_profile.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["slot"]) for r in rows] == [0, 1, 2, 3, 4]
+    col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "slot"}
+    g = 1550.0 * 1e3
+    a = summ["abrasion_rate_g_s"]
+    for t in ("pp", "pr", "ps"):
+        assert col[f"{t}_m3_s"].sum() * g == pytest.approx(a[t], rel=1e-9), t
+    assert col["share"].sum() == pytest.approx(1.0)
+    assert col["segment_lo_rel"][0] == pytest.approx(-1) and col["segment_hi_rel"][-1] == pytest.approx(1)
+    # the engine's exact per-sphere integrals see the same screen wear (whole mill; sampled every 5 steps)
+    assert col["exact_whole_mill_ps_m3_s"].sum() * g == pytest.approx(a["ps"], rel=0.25)
+    wp = summ["wear_profile"]
+    assert wp["n_slots"] == 5 and sum(wp["share"]["all"]) == pytest.approx(1.0)
+    with open(out / "grain_wear_convergence.csv") as fh:
+        assert fh.readline().strip() == "window_s,cv_measured,zero_share_measured,cv_model"
+    circ = summ["grain_wear_circulation"]
+    assert circ["n_grains"] == 100 and 0 < circ["chamber_fraction"] < 1
