@@ -78,7 +78,8 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
         raise
     if writer is not None:
         writer.close()
-    extra = {"status": "ok", "rpm": _rpm(d), "fidelity": d.get("fidelity")}
+    extra = {"status": "ok", "rpm": _rpm(d), "fidelity": d.get("fidelity"),
+             "fidelity_purpose": d.get("fidelity_purpose"), "fidelity_accuracy": d.get("fidelity_accuracy")}
     for ob in observers:
         extra.update(getattr(ob, "summary_extra", {}) or {})
     write_particles_csv(sim, out / "particles_final.csv")

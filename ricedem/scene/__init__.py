@@ -199,6 +199,15 @@ class Scene:
         return Scene(copy.deepcopy(self.data), self.path, self.name)
 
 
+# what a fidelity preset's numbers are for (`[fidelity.NAME] purpose = ...`), written to summary.json
+# as `fidelity_purpose` so that a consumer can tell a prediction from a pipeline check:
+# "reference" (the scene as the source describes it), "numbers" (documented close to the reference),
+# "trends" (documented far from it: shows how results move, not their size), "wiring-check"
+# (proves that a pipeline runs end to end; its numbers mean nothing)
+# (`accuracy = "..."` beside it: how far the preset is from the reference, in words, as measured)
+PRESET_PURPOSES = ("reference", "numbers", "trends", "wiring-check")
+
+
 def builtin_scenes() -> list[str]:
     return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
 
@@ -241,13 +250,25 @@ def scene_from_dict(raw: dict, path: Path | None = None, name: str = "<scene>",
         if fidelity not in presets:
             raise SceneError(f"{fname}: --fidelity {fidelity!r}: scene defines "
                              f"{sorted(presets) or 'no presets'}")
-        for k, v in _flatten(presets[fidelity]).items():
+        preset = dict(presets[fidelity])
+        purpose = preset.pop("purpose", None)
+        accuracy = preset.pop("accuracy", None)
+        if accuracy is not None and not isinstance(accuracy, str):
+            raise SceneError(f"{fname}: fidelity.{fidelity}.accuracy: must be a text, got {accuracy!r}")
+        if purpose is not None and purpose not in PRESET_PURPOSES:
+            raise SceneError(f"{fname}: fidelity.{fidelity}.purpose: must be one of "
+                             f"{', '.join(PRESET_PURPOSES)}, got {purpose!r}")
+        for k, v in _flatten(preset).items():
             apply_override(data, k, v, fname)
+    else:
+        purpose = accuracy = None
     for k, v in (overrides or {}).items():
         apply_override(data, k, _parse_value(v) if isinstance(v, str) else v, fname)
     resolved = _validate(data, _Ctx(fname), path)
     resolved["fidelity_presets"] = sorted(presets)
     resolved["fidelity"] = fidelity
+    resolved["fidelity_purpose"] = purpose
+    resolved["fidelity_accuracy"] = accuracy
     return Scene(resolved, path, path.stem if path else name)
 
 
