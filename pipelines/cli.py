@@ -65,15 +65,17 @@ def main():
 @click.option("--metric", type=click.Choice(["major", "feret"]), default="major", show_default=True)
 @click.option("--bin-mm", type=float, default=0.25, show_default=True, help="PSD bin width, mm.")
 @click.option("--jobs", type=int, default=1, show_default=True, help="Processes for photo measurement.")
-@click.option("--wear-geometry", type=click.Choice(["uniform", "tips"]), default="uniform", show_default=True,
-              help="How the DEM's worn volume shortens a kernel (docs/verdict.md).")
+@click.option("--wear-geometry", type=click.Choice(["dem", "uniform", "tips"]), default=None,
+              help="How the DEM's worn volume changes a kernel (docs/verdict.md); default: dem when the DEM run "
+                   "gives its wear profile, else uniform. The report shows all three.")
 @click.option("--bootstrap", "n_boot", type=int, default=1000, show_default=True, help="Bootstrap resamples.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the bootstrap.")
 @click.option("--cache-dir", type=click.Path(path_type=Path), default=None,
               help="Cache of the default DEM run (default $RICEMILL_CACHE or ~/.cache/ricemill).")
-@click.option("--fidelity", default="smoke", show_default=True,
-              help="Preset of the default DEM run (`ricedem simulate --fidelity`); '' for the scene's own default.")
-@click.option("--dem-timeout", type=float, default=240.0, show_default=True,
+@click.option("--fidelity", default="warm-fast", show_default=True,
+              help="Preset of the default DEM run (`ricedem simulate --fidelity`), run at --rpm; '' for the "
+                   "scene's own default. 'smoke' is a wiring check: its DEM findings are not assessed.")
+@click.option("--dem-timeout", type=float, default=1800.0, show_default=True,
               help="Give up on the default DEM run after this many seconds.")
 @click.argument("extra_dem", nargs=-1, type=click.Path(path_type=Path), metavar="")
 def validate_cmd(extra_dem, **kw):

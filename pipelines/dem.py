@@ -3,9 +3,12 @@
 I/O only (plus the straight-line fit of the rates over speed).  A run folder
 holds the files of CONTRACTS.md (``summary.json`` with ``format_version``,
 ``regions.csv``, ``porosity.csv``, ``timeseries.csv``, ``velocity_pdf.csv``,
-``grain_wear.csv``); a sweep folder holds ``sweep.json`` and one run folder
-per speed.  :func:`check_dem_dirs` is the fast check that runs before any
-long work.
+``grain_wear.csv``; optional ``wear_profile.csv`` and
+``grain_wear_convergence.csv``); a sweep folder holds ``sweep.json`` and one
+run folder per speed.  :func:`check_dem_dirs` is the fast check that runs
+before any long work; :func:`assess` says whether a DEM set can stand for the
+experiment at all (a wiring check, a run off steady state or a speed without
+a fit cannot).
 """
 from __future__ import annotations
 
@@ -37,6 +40,15 @@ RUN_FILES = {
     "velocity_pdf.csv": ("v_m_s", "density"),
     "grain_wear.csv": ("grain", "volume_rate_m3_s"),
 }
+OPTIONAL_FILES = {
+    "wear_profile.csv": ("slot", "segment_lo_rel", "segment_hi_rel", "pp_m3_s", "pr_m3_s", "ps_m3_s",
+                         "total_m3_s"),
+    "grain_wear_convergence.csv": ("window_s", "cv_measured", "cv_model"),
+}
+# what a preset's numbers are for, for run folders whose summary.json has no `fidelity_purpose`
+KNOWN_PURPOSES = {"paper": "reference", "warm": "numbers", "warm-fast": "numbers", "fast-dt": "numbers",
+                  "quick": "trends", "small-hopper": "trends", "smoke": "wiring-check"}
+ASSESSED_PURPOSES = ("reference", "numbers", None)
 _ERR_KEYS = ("abrasion_rate_g_s_err", "abrasion_rate_err_g_s", "abrasion_rate_uncertainty_g_s",
              "abrasion_rate_sem_g_s", "abrasion_rate_std_g_s", "abrasion_rate_sd_g_s")
 _FIX = "pass the --out folder of `ricedem simulate` or `ricedem sweep`"
@@ -52,6 +64,48 @@ class DemRun:
     velocity_pdf: pd.DataFrame
     grain_wear: pd.DataFrame
     regions_err: pd.DataFrame | None = None   # optional regions_err.csv (one standard error per value)
+    wear_profile: pd.DataFrame | None = None  # optional wear_profile.csv (wear per sphere of the clump)
+    convergence: pd.DataFrame | None = None   # optional grain_wear_convergence.csv
+
+    @property
+    def fidelity(self) -> str | None:
+        return self.summary.get("fidelity")
+
+    @property
+    def purpose(self) -> str | None:
+        """What the run's numbers are for: reference, numbers, trends, wiring-check, or None (not stated)."""
+        p = self.summary.get("fidelity_purpose")
+        return p if p else KNOWN_PURPOSES.get(self.fidelity or "")
+
+    @property
+    def circulation(self) -> dict | None:
+        c = self.summary.get("grain_wear_circulation")
+        return c if isinstance(c, dict) and "autocov_m6" in c else None
+
+    def profile(self):
+        """The run's wear profile as a :class:`pipelines.wear.WearProfile`, or None."""
+        if self.wear_profile is None or not len(self.wear_profile):
+            return None
+        from .wear import WearProfile
+        t = self.wear_profile.sort_values("slot")
+        return WearProfile(t[["segment_lo_rel", "segment_hi_rel"]].to_numpy(float),
+                           t["total_m3_s"].to_numpy(float), source=str(self.path / "wear_profile.csv"))
+
+    def describe(self) -> str:
+        """One line: fidelity, grains, simulated and steady-state time, speed, cost."""
+        s = self.summary
+        fid = self.fidelity or "the scene as written"
+        purpose = self.purpose or "not stated"
+        acc = s.get("fidelity_accuracy")
+        steady = s.get("steady_state_s")
+        reached = s.get("steady_state_reached")
+        av = s.get("averaging") or {}
+        span = (av.get("t_to_s", 0) - av.get("t_from_s", 0)) if av else None
+        wall = s.get("wall_s")
+        return (f"fidelity '{fid}' ({purpose}{'; ' + acc if acc else ''}), {s.get('n_particles')} grains, "
+                f"{_g(s.get('simulated_s'))} s simulated, steady state from {_g(steady)} s"
+                f"{' (NOT reached)' if reached is False else ''}, averaged over {_g(span)} s, "
+                f"{_g(s.get('rpm'))} rpm, cost {_g(wall)} s wall on {s.get('threads', '?')} thread(s)")
 
     @property
     def rpm(self) -> float:
@@ -176,6 +230,39 @@ def fit_line(x, y, sigma=None) -> LineFit:
     return LineFit(float(p[0]), float(p[1]), r2, tuple(map(tuple, cov.tolist())))
 
 
+def _g(v) -> str:
+    return f"{v:.3g}" if _num(v) else "?"
+
+
+def assess(ds: DemSet, rpm: float) -> tuple[bool, str]:
+    """Can this DEM set stand for the experiment at ``rpm``?  (ok, reason when not).
+
+    Not when a run is a wiring check or shows trends only (its preset's
+    ``purpose``), when the run that gives the rate did not reach steady state,
+    or when the experiment's speed is not among the runs and one speed gives no
+    Eq. (7) fit.
+    """
+    used = [ds.nearest(rpm)]
+    if abs(used[0].rpm - rpm) >= 0.5:
+        if len(np.unique(ds.rpms)) < 2:
+            return False, (f"the only DEM speed is {used[0].rpm:g} rpm and the experiment ran at {rpm:g} rpm; "
+                           "one speed gives no Eq. (7) fit: run the experiment's speed or a sweep")
+        used = list(ds.runs)
+    for r in used:
+        if r.purpose == "wiring-check":
+            return False, (f"the DEM run {r.path} is a wiring check (fidelity '{r.fidelity}': "
+                           f"{r.summary.get('n_particles')} grains, {_g(r.summary.get('simulated_s'))} s), "
+                           "not a prediction; run the default fidelity or pass a sweep with --dem")
+        if r.purpose == "trends":
+            return False, (f"the DEM run {r.path} (fidelity '{r.fidelity}') shows trends, not rates"
+                           + (f" ({r.summary['fidelity_accuracy']})" if r.summary.get("fidelity_accuracy") else "")
+                           + "; run a fidelity meant for numbers")
+        if r.summary.get("steady_state_reached") is False:
+            return False, (f"the DEM run {r.path} at {r.rpm:g} rpm did not reach steady state; run it longer "
+                           "(--duration, or --resume with a longer --duration)")
+    return True, ""
+
+
 def _num(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
@@ -219,7 +306,9 @@ def check_run_dir(path: Path, what: str = "--dem") -> dict:
     missing = [f for f in RUN_FILES if not (path / f).is_file()]
     if missing:
         raise InputError(f"{what} {path}: missing {', '.join(missing)}; the run is incomplete, rerun it")
-    for name, cols in RUN_FILES.items():
+    files = dict(RUN_FILES)
+    files.update({k: v for k, v in OPTIONAL_FILES.items() if (path / k).is_file()})
+    for name, cols in files.items():
         try:
             header = pd.read_csv(path / name, nrows=0).columns
         except Exception:
@@ -269,8 +358,9 @@ def load_run(path: Path) -> DemRun:
             err = pd.read_csv(path / "regions_err.csv")
         except Exception:
             err = None
+    opt = {k: pd.read_csv(path / k) if (path / k).is_file() else None for k in OPTIONAL_FILES}
     return DemRun(path, s, t["regions.csv"], t["porosity.csv"], t["timeseries.csv"], t["velocity_pdf.csv"],
-                  t["grain_wear.csv"], err)
+                  t["grain_wear.csv"], err, opt["wear_profile.csv"], opt["grain_wear_convergence.csv"])
 
 
 def load_dem(paths, source: str | None = None) -> DemSet:
@@ -314,22 +404,17 @@ def default_cache_root() -> Path:
     return Path(base) / "ricemill"
 
 
-# The default run must let `ricemill validate` finish within 5 minutes on a
-# 2-core machine, busy or not; only `smoke` (400 grains, 0.5 s) does.  Its
-# rates are a wiring check, said so in the report.  `warm-fast` (within 3 % of
-# `paper`) takes 3 min on an idle machine, first-run compilation included, and
-# several times that on a busy one; `paper` 30 min (docs/mill.md).  For numbers
-# run those with `ricedem sweep` and pass the folder as --dem, or give
-# `ricemill validate --fidelity warm-fast`.
-DEFAULT_FIDELITY = "smoke"
-FIDELITY_CAVEAT = {
-    "smoke": "fidelity 'smoke' (400 grains, 0.5 s simulated): a check that the pipeline works, not a "
-             "prediction; for numbers run `ricedem sweep --rpm 700 1050 1400 --fidelity warm-fast` and pass it as --dem",
-}
+# The default run is a prediction: `warm-fast` at the experiment's speed (within 3 % of `paper` at
+# 1400 rpm, docs/mill.md), about 4 minutes on an idle 2-core machine with a cold Numba cache, then
+# reused from the cache.  `smoke` (a wiring check) stays for tests: its DEM findings are reported
+# as not assessed.
+DEFAULT_FIDELITY = "warm-fast"
+DEFAULT_TIMEOUT_S = 1800.0
 
 
-def cache_dir_for(cache_root: Path, scene: str = DEFAULT_SCENE, fidelity: str | None = DEFAULT_FIDELITY) -> Path:
-    tag = f"-{fidelity}" if fidelity else ""
+def cache_dir_for(cache_root: Path, scene: str = DEFAULT_SCENE, fidelity: str | None = DEFAULT_FIDELITY,
+                  rpm: float | None = None) -> Path:
+    tag = (f"-{fidelity}" if fidelity else "") + (f"-{rpm:g}rpm" if rpm is not None else "")
     return Path(cache_root) / "dem" / f"{scene}{tag}-v{ricemill_version()}-{_scene_fingerprint(scene)}"
 
 
@@ -405,13 +490,13 @@ def _run_streaming(cmd, timeout_s, log, log_file, every_s: float = 15.0):
     return rc, lines, timed_out
 
 
-def run_default(cache_root: Path, *, fidelity: str | None = DEFAULT_FIDELITY, timeout_s: float = 1800, log=print,
-                log_file: Path | None = None):
+def run_default(cache_root: Path, *, fidelity: str | None = DEFAULT_FIDELITY, timeout_s: float = DEFAULT_TIMEOUT_S,
+                log=print, log_file: Path | None = None, rpm: float | None = None):
     """The default mill run, reused from the cache when the scene and version match.
 
     Returns ``(DemSet | None, reason)``; the reason says why it is missing.
     """
-    target = cache_dir_for(cache_root, DEFAULT_SCENE, fidelity)
+    target = cache_dir_for(cache_root, DEFAULT_SCENE, fidelity, rpm)
     if (target / "summary.json").is_file():
         try:
             ds = load_dem([target], source=f"cached default run {target}, {_fidelity_note(fidelity)}")
@@ -422,9 +507,11 @@ def run_default(cache_root: Path, *, fidelity: str | None = DEFAULT_FIDELITY, ti
     tmp = target.with_name(target.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
-    cmd = ricedem_command() + ["simulate", "--out", str(tmp)] + (["--fidelity", fidelity] if fidelity else [])
-    log(f"ricemill: running the DEM (ricedem simulate{' --fidelity ' + fidelity if fidelity else ''}), "
-        f"cached afterwards in {target}; its output goes to {log_file or 'nowhere'}")
+    cmd = ricedem_command() + ["simulate", "--out", str(tmp)] + (["--fidelity", fidelity] if fidelity else []) \
+        + (["--rpm", f"{rpm:g}"] if rpm is not None else [])
+    log(f"ricemill: running the DEM (ricedem simulate{' --fidelity ' + fidelity if fidelity else ''}"
+        f"{f' --rpm {rpm:g}' if rpm is not None else ''}), cached afterwards in {target}; its output goes to "
+        f"{log_file or 'nowhere'}")
     t0 = time.time()
     rc, lines, timed_out = _run_streaming(cmd, timeout_s, log, log_file)
     if timed_out:
@@ -450,6 +537,4 @@ def run_default(cache_root: Path, *, fidelity: str | None = DEFAULT_FIDELITY, ti
 
 
 def _fidelity_note(fidelity: str | None) -> str:
-    if not fidelity:
-        return "the full scene (fidelity 'paper')"
-    return FIDELITY_CAVEAT.get(fidelity, f"fidelity '{fidelity}'")
+    return f"fidelity '{fidelity}'" if fidelity else "the scene's default fidelity"

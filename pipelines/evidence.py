@@ -384,6 +384,7 @@ class SizeInputs:
     before_width_mm: np.ndarray | None = None   # minor axes, same order as before_mm
     n_boot: int = 1000
     seed: int = 0
+    after_width_mm: np.ndarray | None = None    # minor axes after milling (for the width comparison)
 
 
 @dataclass
@@ -394,6 +395,10 @@ class WearInputs:
     aspect: float = 2.2 / 6.6
     removed_fraction: float | None = None  # measured mass removed / sample mass, for the calibrated variant
     scale: float = 1.0                  # DEM rate at the experiment speed / DEM rate of this run
+    profile: object | None = None       # pipelines.wear.WearProfile of the DEM run, for geometry "dem"
+    spread_cv: float | None = None      # CV of the per-grain wear over the milling time (circulation model)
+    spread_method: str = ""             # how the per-grain spread was obtained, in words
+    window_s: float | None = None       # the DEM's averaging window, s
 
 
 @dataclass
@@ -494,20 +499,75 @@ def _ks_rows(x_rows: np.ndarray, y_rows: np.ndarray) -> np.ndarray:
     return out
 
 
+def grain_volume_sampler(w: WearInputs, rates: np.ndarray):
+    """(draw(rng, shape) -> worn volumes in mm^3 over the milling time, description).
+
+    With the circulation model's spread (``spread_cv``): a gamma distribution
+    with the DEM's mean per-grain wear over the milling time and that
+    coefficient of variation (every grain passes through the chamber many
+    times in a minute).  Without it: each grain's rate over the DEM's window
+    times the milling time, whose spread is inflated by the grains that sat
+    outside the chamber during the window.
+    """
+    t = w.milling_time_s
+    mean = float(rates.mean() * t * 1e9)
+    cv = w.spread_cv
+    if cv is not None and np.isfinite(cv) and cv > 0 and mean > 0:
+        k = 1.0 / cv ** 2
+        text = (f"gamma distribution with the DEM's mean per-grain wear over {t:g} s and CV {cv:.3g} "
+                f"({w.spread_method})")
+        return (lambda rng, shape: rng.gamma(k, mean / k, size=shape)), text
+    text = (f"each DEM grain's rate over its {w.window_s:.3g} s window times {t:g} s "
+            if w.window_s else f"each DEM grain's window rate times {t:g} s ")
+    text += "(the run gives no circulation model: the spread between grains is inflated)"
+    return (lambda rng, shape: rates[rng.integers(0, rates.size, size=shape)] * t * 1e9), text
+
+
 def prediction_evidence(size_ev: dict, internals: dict, inp: SizeInputs, w: WearInputs) -> dict:
     """Predicted after-milling sizes from the DEM's per-grain wear, against the measurement.
 
-    Each before kernel gets the wear volume of a grain drawn at random from the
-    DEM's per-grain rates (times the milling time), and loses length by the
+    Each before kernel gets a worn volume drawn from the DEM's per-grain wear
+    over the milling time (:func:`grain_volume_sampler`) and shrinks by the
     stated wear geometry (:mod:`pipelines.wear`).  Every bootstrap replicate
-    redraws the before kernels, the grains and the after kernels.
+    redraws the before kernels, the worn volumes and the after kernels.  The
+    result for ``w.geometry`` is at the top level; ``by_geometry`` holds the
+    same for every geometry that the inputs allow (``dem`` needs the DEM's
+    wear profile), for the side-by-side table.
     """
+    geoms = [g for g in wear_mod.GEOMETRIES if g != "dem" or w.profile is not None]
+    if w.geometry not in geoms:
+        return {"available": False, "reason": f"wear geometry {w.geometry!r} needs the DEM's wear profile "
+                                              "(wear_profile.csv), which this DEM run does not have"}
+    out = _prediction_one(size_ev, internals, inp, w, w.geometry)
+    if not out.get("available"):
+        return out
+    out["by_geometry"] = {}
+    for g in geoms:
+        res = out if g == w.geometry else _prediction_one(size_ev, internals, inp, w, g)
+        out["by_geometry"][g] = {k: v for k, v in res.items() if k in ("dem", "calibrated", "geometry_text")}
+    return out
+
+
+def _median_width_shift(inp: SizeInputs) -> float | None:
+    """Median minor axis after minus before (mm), when both sets give widths."""
+    if inp.before_width_mm is None or inp.after_width_mm is None:
+        return None
+    wb = np.asarray(inp.before_width_mm, float)
+    wa = np.asarray(inp.after_width_mm, float)
+    wb, wa = wb[np.isfinite(wb) & (wb > 0)], wa[np.isfinite(wa) & (wa > 0)]
+    if wb.size < 10 or wa.size < 10:
+        return None
+    return float(np.median(wa) - np.median(wb))
+
+
+def _prediction_one(size_ev: dict, internals: dict, inp: SizeInputs, w: WearInputs, geometry: str) -> dict:
     b, a = internals["before"], internals["after"]
     rng = np.random.default_rng(inp.seed + 1)
     rates = np.asarray(w.grain_volume_rate_m3_s, float)
     rates = rates[np.isfinite(rates) & (rates >= 0)] * w.scale
     if rates.size == 0 or b.n < 10 or a.n < 10:
         return {"available": False, "reason": "no per-grain wear rates or too few kernels"}
+    draw, draw_text = grain_volume_sampler(w, rates)
     widths_all = None
     if inp.before_width_mm is not None and len(inp.before_width_mm) == len(inp.before_mm):
         bw = np.asarray(inp.before_width_mm, float)
@@ -522,7 +582,7 @@ def prediction_evidence(size_ev: dict, internals: dict, inp: SizeInputs, w: Wear
         widths_all = b.sizes * w.aspect
 
     def predict(lengths, widths, vols_mm3):
-        return wear_mod.worn_length(lengths, widths, vols_mm3, w.geometry)
+        return wear_mod.worn_length(lengths, widths, vols_mm3, geometry, w.profile)
 
     t = w.milling_time_s
     dem_mean = float(rates.mean() * t * 1e9)       # mm3 per grain over the milling time
@@ -532,16 +592,19 @@ def prediction_evidence(size_ev: dict, internals: dict, inp: SizeInputs, w: Wear
         # the measured mass loss spread over the sample's kernels (each loses, on average, the milling
         # degree times the mean kernel volume; density cancels), shaped like the DEM's per-grain wear
         variants["calibrated"] = w.removed_fraction * kernel_mean / dem_mean
-    out: dict = {"available": True, "geometry": w.geometry, "width_source": width_source,
-                 "geometry_text": wear_mod.DESCRIPTION[w.geometry], "milling_time_s": t,
+    out: dict = {"available": True, "geometry": geometry, "width_source": width_source,
+                 "geometry_text": wear_mod.DESCRIPTION[geometry], "milling_time_s": t,
+                 "grain_volume_method": draw_text, "spread_cv": w.spread_cv,
                  "n_grains": int(rates.size), "rate_scale": w.scale,
                  "mean_grain_volume_loss_mm3": dem_mean, "mean_kernel_volume_mm3": kernel_mean,
                  "calibrated_mean_volume_loss_mm3": (w.removed_fraction * kernel_mean
                                                      if "calibrated" in variants else None)}
     B = b.boot.shape[0]
     for name, factor in variants.items():
-        vols = rates[rng.integers(0, rates.size, b.n)] * t * 1e9 * factor
-        pred = predict(b.sizes, widths_all, vols)
+        vols = draw(rng, b.n) * factor
+        pred, pred_w = wear_mod.worn_dimensions(b.sizes, widths_all, vols, geometry, w.profile)
+        ok_w = pred > 0
+        width_shift = float(np.median(pred_w[ok_w]) - np.median(widths_all)) if ok_w.any() else float("nan")
         gone = int(np.sum(~(pred > 0)))
         pred = np.sort(pred[pred > 0])
         if pred.size < 10:
@@ -550,7 +613,7 @@ def prediction_evidence(size_ev: dict, internals: dict, inp: SizeInputs, w: Wear
         pset = SizeSet(pred, np.zeros((0, pred.size)), silverman_bandwidth(pred))
         # bootstrap: resample before kernels (with their widths) and grains
         bidx = b.idx
-        gv = rates[rng.integers(0, rates.size, size=(B, b.n))] * t * 1e9 * factor
+        gv = draw(rng, (B, b.n)) * factor
         pboot = predict(b.sizes[bidx], widths_all[bidx], gv)
         pboot = np.where(pboot > 0, pboot, 0.0)
         pboot = np.sort(pboot, axis=1)
@@ -597,6 +660,8 @@ def prediction_evidence(size_ev: dict, internals: dict, inp: SizeInputs, w: Wear
             "median": _interval(pmed, pmed_boot, "mm"),
             "mode_shift": _interval(pmode - mode_b, pmodes - internals["mode_before_boot"], "mm"),
             "median_shift": _interval(pred_shift, pred_shift_boot, "mm"),
+            "median_width_shift_mm": width_shift,
+            "measured_median_width_shift_mm": _median_width_shift(inp),
             "measured_median_shift": _interval(meas_shift, meas_shift_boot, "mm"),
             "shift_explained": _interval(explained, expl_boot),
             "ks_distance": _interval(ks0, ks_boot),

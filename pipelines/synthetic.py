@@ -85,11 +85,17 @@ def seed_rate(rpm: float) -> float:
 
 def write_dem_run(folder: Path, rpm: float = 1400.0, total_g_s: float | None = None, *,
                   n_grains: int = 2000, fast_share: float = 0.0, rel_err: float = 0.05,
-                  format_version=1, seed: int = 0) -> Path:
+                  format_version=1, seed: int = 0, fidelity: str | None = "paper",
+                  purpose: str | None = "reference", steady_reached: bool = True,
+                  profile_share=None, spread_cv_60s: float | None = None) -> Path:
     """A ``ricedem simulate``-shaped run folder whose numbers are chosen, not simulated.
 
     ``total_g_s`` defaults to the seed's Eq. (7) at ``rpm``; ``fast_share`` is
     the share of sampled contacts above the 10 m/s breakage speed.
+    ``profile_share`` (5 numbers) writes ``wear_profile.csv`` for a five-sphere
+    grain with that share of the wear per sphere; ``spread_cv_60s`` writes a
+    ``grain_wear_circulation`` block (uncorrelated chunks) whose per-grain
+    wear over 60 s has that coefficient of variation.
     """
     rng = np.random.default_rng(seed)
     folder = Path(folder)
@@ -106,8 +112,19 @@ def write_dem_run(folder: Path, rpm: float = 1400.0, total_g_s: float | None = N
         "abrasion_rate_err_g_s": {k: v * rel_err for k, v in rate.items()},
         "share_contacts_above_breakage": fast_share, "n_contacts_sampled": n_sampled,
         "archard": {"K": 0.04, "H_Pa": 50e6, "rho_kg_m3": RHO_RICE}, "synthetic": True,
+        "fidelity": fidelity, "fidelity_purpose": purpose, "steady_state_reached": steady_reached,
+        "averaging": {"t_from_s": 3.0, "t_to_s": 4.0, "n_samples": 1000, "n_blocks": 10}, "threads": 2,
     }
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1))
+    vol_total = total / (RHO_RICE * 1e3)              # m3/s
+    if spread_cv_60s is not None:
+        chunk = 0.015
+        m = vol_total / n_grains * chunk
+        n = 60.0 / chunk
+        summary["grain_wear_circulation"] = {
+            "chunk_s": chunk, "n_chunks": 66, "n_grains": n_grains, "mean_volume_per_chunk_m3": m,
+            "autocov_m6": [spread_cv_60s ** 2 * n * m * m] + [0.0] * 33, "tail_amplitude_m6": 0.0,
+            "tail_time_s": 0.1, "chamber_fraction": 0.25, "mean_chamber_time_per_pass_s": 0.5,
+            "passes_per_grain_per_s": 0.5, "method": "synthetic"}
     regions = np.arange(1, 9)
     s = rpm / 1400.0
     rows = []
@@ -135,10 +152,22 @@ def write_dem_run(folder: Path, rpm: float = 1400.0, total_g_s: float | None = N
     if fast_share > 0:
         dens = (1 - fast_share) * dens + fast_share * np.where(v > 10, 1 / 2.0, 0.0)
     pd.DataFrame({"v_m_s": v, "density": dens}).to_csv(folder / "velocity_pdf.csv", index=False)
-    vol_total = total / (RHO_RICE * 1e3)              # m3/s
     g = rng.gamma(2.0, 1.0, n_grains)
     pd.DataFrame({"grain": np.arange(n_grains), "volume_rate_m3_s": g / g.sum() * vol_total}).to_csv(
         folder / "grain_wear.csv", index=False)
+    if profile_share is not None:
+        sh = np.asarray(profile_share, float)
+        seg = np.array([[-1, -0.6], [-0.6, -0.2], [-0.2, 0.2], [0.2, 0.6], [0.6, 1.0]])
+        v = sh / sh.sum() * vol_total
+        pd.DataFrame({"slot": np.arange(5), "axial_m": [-2.64e-3, -1.32e-3, 0.0, 1.32e-3, 2.64e-3],
+                      "axial_rel": [-0.8, -0.4, 0.0, 0.4, 0.8], "sphere_radius_m": [0.66e-3, 1.0e-3, 1.1e-3,
+                                                                                   1.0e-3, 0.66e-3],
+                      "segment_lo_rel": seg[:, 0], "segment_hi_rel": seg[:, 1], "pp_m3_s": 0.6 * v,
+                      "pr_m3_s": 0.1 * v, "ps_m3_s": 0.3 * v, "total_m3_s": v, "share": sh / sh.sum()}).to_csv(
+            folder / "wear_profile.csv", index=False)
+        summary["wear_profile"] = {"n_slots": 5, "share": {"all": (sh / sh.sum()).tolist()},
+                                   "end_share": {"all": float((sh[0] + sh[-1]) / sh.sum())}}
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1))
     pd.DataFrame({"id": np.arange(n_grains), **{k: rng.normal(0, 0.01, n_grains) for k in
                                                 ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")}}).to_csv(
         folder / "particles_final.csv", index=False)

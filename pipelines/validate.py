@@ -45,12 +45,12 @@ class Options:
     metric: str = "major"
     bin_mm: float = 0.25
     jobs: int = 1
-    wear_geometry: str = "uniform"
+    wear_geometry: str | None = None     # None: "dem" when the DEM gives a wear profile, else "uniform"
     n_boot: int = 1000
     seed: int = 0
     no_dem: bool = False
     cache_dir: Path | None = None
-    dem_timeout: float = 240.0
+    dem_timeout: float = dem_mod.DEFAULT_TIMEOUT_S
     fidelity: str | None = dem_mod.DEFAULT_FIDELITY
 
 
@@ -76,7 +76,7 @@ def check(o: Options) -> Plan:
         raise InputError(f"--bin-mm must be a positive bin width in mm, got {o.bin_mm}")
     if o.metric not in photo_mod.METRIC_COLUMN:
         raise InputError(f"--metric must be one of {', '.join(photo_mod.METRIC_COLUMN)}, got {o.metric!r}")
-    if o.wear_geometry not in wear_mod.GEOMETRIES:
+    if o.wear_geometry is not None and o.wear_geometry not in wear_mod.GEOMETRIES:
         raise InputError(f"--wear-geometry must be one of {', '.join(wear_mod.GEOMETRIES)}, got {o.wear_geometry!r}")
     if o.n_boot < 100:
         raise InputError(f"--bootstrap must be at least 100 resamples, got {o.n_boot}")
@@ -118,10 +118,21 @@ def _versions() -> dict:
 
 
 def dem_evidence(ds: dem_mod.DemSet | None, reason: str, exp: exp_mod.Experiment, rng_seed: int):
-    """DEM-side evidence: impact share, Archard comparison, wear inputs for the prediction."""
+    """DEM-side evidence: impact share, Archard comparison, wear inputs for the prediction.
+
+    A DEM set that cannot stand for the experiment (:func:`pipelines.dem.assess`: a wiring check, a
+    run off steady state, a speed without a fit) gives no findings: its info says ``assessed``
+    False with the reason, and there is no Archard comparison and no wear prediction.
+    """
     if ds is None:
         return {"available": False, "reason": reason}, None, None
     run = ds.nearest(exp.rpm)
+    ok, why = dem_mod.assess(ds, exp.rpm)
+    base = {"available": True, "source": ds.source, "run_used": str(run.path), "run_rpm": run.rpm,
+            "rpms": ds.rpms.tolist(), "describe": [r.describe() for r in ds.runs], "assessed": ok}
+    if not ok:
+        base.update(not_assessed_reason=why, impact_share=None, rate_how=None)
+        return base, None, None
     share, n = run.impact_counts()
     vp = run.velocity_pdf
     imp = ev_mod.impact_share(vp["v_m_s"].to_numpy(), vp["density"].to_numpy(), share, n,
@@ -131,11 +142,36 @@ def dem_evidence(ds: dem_mod.DemSet | None, reason: str, exp: exp_mod.Experiment
     arch = ev_mod.archard_comparison(pred, pred_sd, exp.rate_g_s, exp.rate_sd_g_s, run.k_archard, rng)
     arch["how"] = how
     scale = pred / run.rate["total"] if run.rate["total"] > 0 else 1.0
+    circ = run.circulation
+    cv = None
+    method = ""
+    if circ is not None:
+        from ricedem.stats.circulation import cv_model
+        cv = cv_model(exp.milling_time_s, circ)
+        method = (f"circulation model of {run.path.name}: per-grain wear autocovariance over "
+                  f"{circ['n_chunks']} chunks of {circ['chunk_s']:.3g} s, exponential tail "
+                  f"{_fmt_s(circ.get('tail_time_s'))}; {_passes(circ, exp.milling_time_s)}")
+    av = run.summary.get("averaging") or {}
+    window = (av.get("t_to_s", 0) - av.get("t_from_s", 0)) or None
     wear_in = ev_mod.WearInputs(run.grain_wear["volume_rate_m3_s"].to_numpy(float), exp.milling_time_s,
-                                scale=scale, removed_fraction=exp.mass_removed_g / exp.sample_mass_g)
-    info = {"available": True, "source": ds.source, "impact_share": imp, "run_used": str(run.path),
-            "run_rpm": run.rpm, "rpms": ds.rpms.tolist(), "rate_how": how}
-    return info, arch, wear_in
+                                scale=scale, removed_fraction=exp.mass_removed_g / exp.sample_mass_g,
+                                profile=run.profile(), spread_cv=cv, spread_method=method, window_s=window)
+    base.update(impact_share=imp, rate_how=how, spread_cv=cv, spread_method=method,
+                wear_profile=(run.summary.get("wear_profile") if run.profile() is not None else None))
+    return base, arch, wear_in
+
+
+def _fmt_s(v) -> str:
+    return "time not resolved (no decay within the window)" if v is None else f"time {v:.3g} s"
+
+
+def _passes(circ: dict, t: float) -> str:
+    tp = circ.get("mean_chamber_time_per_pass_s")
+    pps = circ.get("passes_per_grain_per_s")
+    if tp is None or pps is None:
+        return "no chamber presence recorded"
+    return (f"{circ.get('chamber_fraction', float('nan')):.3g} of the grains in the chamber, "
+            f"{tp:.3g} s per pass, about {pps * t:.3g} passes per grain in {t:g} s")
 
 
 def run(o: Options, log=lambda m: print(m, file=sys.stderr)) -> dict:
@@ -158,19 +194,22 @@ def run(o: Options, log=lambda m: print(m, file=sys.stderr)) -> dict:
     else:
         root = Path(o.cache_dir) if o.cache_dir else dem_mod.default_cache_root()
         ds, reason = dem_mod.run_default(root, fidelity=o.fidelity or None, timeout_s=o.dem_timeout, log=log,
-                                         log_file=out / "dem.log")
+                                         log_file=out / "dem.log", rpm=o.rpm)
         if ds is None:
             log(f"ricemill: DEM unavailable ({reason}); judging from the photos only")
 
     log("ricemill: computing the evidence")
     exp = plan.experiment
-    size_in = ev_mod.SizeInputs(before.sizes_mm, after.sizes_mm, before.widths_mm, o.n_boot, o.seed)
+    size_in = ev_mod.SizeInputs(before.sizes_mm, after.sizes_mm, before.widths_mm, o.n_boot, o.seed,
+                                after_width_mm=after.widths_mm)
     size_ev, internals = ev_mod.size_evidence(size_in)
     dem_info, arch, wear_in = dem_evidence(ds, reason, exp, o.seed)
     prediction = None
     if wear_in is not None and "median_shift" in size_ev:
-        wear_in.geometry = o.wear_geometry
+        wear_in.geometry = o.wear_geometry or ("dem" if wear_in.profile is not None else "uniform")
         prediction = ev_mod.prediction_evidence(size_ev, internals, size_in, wear_in)
+    elif dem_info.get("available") and not dem_info.get("assessed", True):
+        prediction = {"available": False, "reason": f"not assessed ({dem_info['not_assessed_reason']})"}
     failed = {"before": before.failed, "after": after.failed}
     verdict = verdict_mod.decide(size_ev, images_failed=failed, dem=dem_info, archard=arch, prediction=prediction)
 
@@ -201,10 +240,20 @@ def run(o: Options, log=lambda m: print(m, file=sys.stderr)) -> dict:
 
 
 def _strip_sizes(pred):
-    if not pred:
-        return pred
-    return {k: ({kk: vv for kk, vv in v.items() if kk != "sizes_mm"} if isinstance(v, dict) else v)
-            for k, v in pred.items()}
+    """The prediction without its arrays of predicted sizes (at any depth), for verdict.json."""
+    if isinstance(pred, dict):
+        return {k: _strip_sizes(v) for k, v in pred.items() if k != "sizes_mm"}
+    return pred
+
+
+def _geometry_row(o, dem_info) -> str:
+    g = o.wear_geometry
+    if g is None:
+        g = "dem" if dem_info.get("wear_profile") else "uniform"
+        how = "default: the DEM's wear profile" if g == "dem" else "default without a DEM wear profile"
+    else:
+        how = "--wear-geometry"
+    return f"{g} ({how}): {wear_mod.DESCRIPTION[g]}; uniform and tips shown beside it as the bounds"
 
 
 def _inputs_table(o, plan, before, after, ds, dem_info, exp) -> list:
@@ -225,7 +274,7 @@ def _inputs_table(o, plan, before, after, ds, dem_info, exp) -> list:
         ("experiment", "measured abrasion rate", f"{exp.rate_g_s:.4g} ± {exp.rate_sd_g_s:.2g} g/s"),
         ("experiment", "shaft speed", f"{exp.rpm:g} rpm"),
         ("evidence", "bootstrap", f"{o.n_boot} resamples over kernels, seed {o.seed}"),
-        ("evidence", "wear geometry", f"{o.wear_geometry}: {wear_mod.DESCRIPTION[o.wear_geometry]}"),
+        ("evidence", "wear geometry", _geometry_row(o, dem_info)),
         ("evidence", "broken kernel", f"shorter than {ev_mod.BROKEN_FRACTION:g} x the set's main mode"),
     ]
     if ds is None:

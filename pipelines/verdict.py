@@ -86,6 +86,7 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
     """
     rules: list[Rule] = []
     failed = images_failed or {}
+    na_dem = _not_assessed(dem)
     nb, na = size_ev.get("n_before", 0), size_ev.get("n_after", 0)
 
     # --- gates
@@ -177,7 +178,7 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
                       f"share of contacts with v_n > 10 m/s: lower bound > {IMPACT_SHARE:g}",
                       available=imp_known,
                       text=(f"share of DEM contacts above 10 m/s {imp.fmt()}" if imp_known
-                            else "DEM velocity distribution unavailable")))
+                            else na_dem or "DEM velocity distribution unavailable")))
     pred = (prediction or {}).get("dem") if prediction and prediction.get("available") else None
     tail = pred.get("tail_excess") if pred else None
     p2 = isinstance(tail, Estimate) and tail.known and _lo(tail) > FRAGMENT_EXCESS
@@ -187,7 +188,7 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
                       f"lower 95% bound of (measured - predicted) share below 3/4 of each one's whole kernel "
                       f"> {FRAGMENT_EXCESS:g}", available=isinstance(tail, Estimate),
                       text=(f"measured excess of small kernels over the abrasion prediction {tail.fmt()}"
-                            if isinstance(tail, Estimate) else "no wear prediction (DEM unavailable)")))
+                            if isinstance(tail, Estimate) else na_dem or _no_prediction(prediction))))
 
     # --- abrasion evidence
     reduced = _hi(shift) < 0
@@ -205,7 +206,7 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
     rules.append(Rule("A5-gentle-contacts", "DEM contacts stay below the breakage speed", bool(low_imp),
                       ABRASION, "support", {"impact_share": imp if imp_known else None},
                       f"upper bound of the share above 10 m/s <= {IMPACT_SHARE:g}", available=imp_known,
-                      text=(f"share above 10 m/s {imp.fmt()}" if imp_known else "DEM unavailable")))
+                      text=(f"share above 10 m/s {imp.fmt()}" if imp_known else na_dem or "DEM unavailable")))
     ratio = archard.get("ratio") if archard else None
     agree = isinstance(ratio, Estimate) and ratio.known and _lo(ratio) <= ARCHARD_AGREE[1] \
         and _hi(ratio) >= ARCHARD_AGREE[0]
@@ -216,7 +217,7 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
                       available=isinstance(ratio, Estimate),
                       text=(f"DEM/measured abrasion rate {ratio.fmt()}, implied K "
                             f"{archard['implied_K'].fmt()}" if isinstance(ratio, Estimate)
-                            else "no DEM abrasion rate")))
+                            else na_dem or "no DEM abrasion rate")))
     expl = pred.get("shift_explained") if pred else None
     closes = isinstance(expl, Estimate) and expl.known and _lo(expl) <= SHIFT_EXPLAINED[1] \
         and _hi(expl) >= SHIFT_EXPLAINED[0]
@@ -230,7 +231,7 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
                       text=(f"the DEM wear ({prediction.get('geometry')}) accounts for {expl.fmt()} of the "
                             f"measured median shift; KS distance predicted vs measured "
                             f"{pred['ks_distance'].fmt()}" if isinstance(expl, Estimate)
-                            else "no wear prediction")))
+                            else na_dem or _no_prediction(prediction))))
 
     if longer:
         mech = INCONCLUSIVE
@@ -247,6 +248,18 @@ def decide(size_ev: dict, *, images_failed: dict | None = None, dem: dict | None
     else:
         mech = INCONCLUSIVE
     return _finish(rules, mech, dem, prediction, archard)
+
+
+def _not_assessed(dem: dict | None) -> str | None:
+    """'not assessed (reason)' when a DEM set was given but cannot stand for the experiment."""
+    if dem and dem.get("available") and dem.get("assessed") is False:
+        return f"not assessed ({dem.get('not_assessed_reason') or 'the DEM input is not a prediction'})"
+    return None
+
+
+def _no_prediction(prediction: dict | None) -> str:
+    why = (prediction or {}).get("reason")
+    return f"no wear prediction ({why})" if why else "no wear prediction (DEM unavailable)"
 
 
 def _finish(rules, mech, dem, prediction, archard) -> Verdict:
@@ -273,16 +286,22 @@ def _finish(rules, mech, dem, prediction, archard) -> Verdict:
             reasons.append("the sample cannot rule out breakage: " + by["A2-no-fragments"].text
                            + f" (need the upper bound below {NO_FRAGMENT_LIMIT:g}); measure more kernels")
     dem_ok = bool(dem and dem.get("available"))
-    basis = "photos and DEM" if dem_ok else "photos only"
-    if not dem_ok:
+    na = _not_assessed(dem)
+    if na:
+        basis = f"photos only; DEM {na}"
+        reasons.append(f"DEM findings {na}: the verdict uses the photo evidence only")
+    elif dem_ok:
+        basis = "photos and DEM"
+    else:
+        basis = "photos only"
         reasons.append("DEM evidence unavailable (" + ((dem or {}).get("reason") or "not run")
                        + "): the verdict uses the photo evidence only")
-    closure = "not assessed"
+    closure = na or "not assessed"
     c1, c2 = by.get("C1-archard-rate"), by.get("C2-shift-explained")
-    if c2 is not None and c2.available:
+    if c2 is not None and c2.available and not na:
         closure = "closed" if c2.fired else "not closed"
         reasons.append(c2.text)
-    if c1 is not None and c1.available:
+    if c1 is not None and c1.available and not na:
         reasons.append(c1.text)
     return Verdict(mech, reasons, rules, basis, closure)
 

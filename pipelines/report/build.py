@@ -137,10 +137,13 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
             parts.append('<p class="note">No steady state was reached in the run(s) at '
                          + esc(", ".join(f"{r.rpm:g}" for r in unsteady)) + " rpm: the DEM averaged the last half "
                          "of the run; its numbers are less certain than their error bars say.</p>")
-        imp = dem_info["impact_share"]
+        if not dem_info.get("assessed", True):
+            parts.append(f'<p class="note">These DEM figures are shown to check the run; its findings are '
+                         f'not assessed ({esc(dem_info["not_assessed_reason"])}).</p>')
+        imp = dem_info.get("impact_share")
         add_fig("fig04_velocity_pdf", F.velocity_pdf(runs), "Fig. 4 normal velocity distribution",
-                f"Relative normal velocity at contacts; share above the 10 m/s breakage speed: {_pct(imp)} "
-                f"({imp.method}).")
+                "Relative normal velocity at contacts; share above the 10 m/s breakage speed: "
+                + (f"{_pct(imp)} ({imp.method})." if isinstance(imp, Estimate) else "not assessed."))
         add_fig("fig08_pp", F.per_contact(runs, "pp", 8), "Fig. 8 particle-particle",
                 "Normal force and sliding distance per particle-particle contact, per region.")
         add_fig("fig09_porosity", F.porosity(runs), "Fig. 9 porosity", "Porosity per region, Eq. (6).")
@@ -158,6 +161,10 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
                 "DEM abrasion rate (Archard, Eq. 3) against shaft speed with the Eq. (7) line"
                 + (f" (p1 = {fit.p1:.4g}, p2 = {fit.p2:.4g}, R² = {fit.r2:.3f})" if fit is not None else
                    " (one speed only: no fit)") + ", and the measured rate from the mass balance.")
+    if arch is None and ds is not None and not dem_info.get("assessed", True):
+        parts.append("<h3>Archard prediction against the measured abrasion rate</h3>")
+        parts.append(f'<p class="note">DEM/measured rate and implied K: not assessed '
+                     f'({esc(dem_info["not_assessed_reason"])}).</p>')
     if arch is not None:
         parts.append("<h3>Archard prediction against the measured abrasion rate</h3>")
         parts.append(table(("quantity", "value"), [
@@ -173,9 +180,12 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
     if prediction and prediction.get("available") and isinstance(prediction.get("dem"), dict) \
             and "sizes_mm" in prediction["dem"]:
         p = prediction
-        preds = {"predicted: DEM per-grain wear": p["dem"]["sizes_mm"]}
+        preds = {f"predicted ({p['geometry']}): DEM per-grain wear": p["dem"]["sizes_mm"]}
         if isinstance(p.get("calibrated"), dict) and "sizes_mm" in p["calibrated"]:
-            preds["predicted: wear scaled to the measured mass loss"] = p["calibrated"]["sizes_mm"]
+            preds[f"predicted ({p['geometry']}): wear scaled to the measured mass loss"] = p["calibrated"]["sizes_mm"]
+        for g, q in (p.get("by_geometry") or {}).items():
+            if g != p["geometry"] and isinstance(q.get("dem"), dict) and "sizes_mm" in q["dem"]:
+                preds[f"predicted ({g}): DEM per-grain wear"] = q["dem"]["sizes_mm"]
         cal = p.get("calibrated_mean_volume_loss_mm3")
         parts.append(f"<p>Each measured before kernel receives the worn volume of a DEM grain drawn at random "
                      f"({p['n_grains']} grains; on average {p['mean_grain_volume_loss_mm3']:.3g} mm³ over "
@@ -186,6 +196,7 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
                         f"(on average {cal:.3g} mm³ each: the milling degree times the mean kernel volume), "
                         "shaped like the DEM's per-grain distribution: it tests the wear geometry apart from the "
                         "DEM's absolute rate and grain count." if cal else "") + "</p>")
+        parts.append(f"<p>Worn volume per kernel over the milling time: {esc(p.get('grain_volume_method', ''))}.</p>")
         add_fig("fig_predicted_after", F.predicted(b, a, preds),
                 "predicted and measured after-milling distributions",
                 "Measured before and after distributions with the after-milling distributions the wear predicts "
@@ -201,9 +212,43 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
         parts.append(table(("prediction", "median shift", "measured median shift", "share explained",
                             "mode shift", "KS distance to measured", "KS unmilled vs measured",
                             "small-size tail"), prow))
+        grow = []
+        for g, q in (p.get("by_geometry") or {}).items():
+            for name, lab in (("dem", "DEM wear"), ("calibrated", "scaled to measured mass")):
+                r = q.get(name)
+                if not isinstance(r, dict) or "median" not in r:
+                    continue
+                mw = r.get("measured_median_width_shift_mm")
+                grow.append((g, lab, _f(r["median_shift"]), _f(r["shift_explained"]),
+                             f"{r['median_width_shift_mm']:.3g} mm" if r.get("median_width_shift_mm") is not None
+                             else "n/a", "n/a" if mw is None else f"{mw:.3g} mm",
+                             _f(r["ks_distance"])))
+        if grow:
+            parts.append("<h3>The three wear geometries side by side</h3><p><b>dem</b>: where the DEM grain "
+                         "wore; <b>uniform</b> (lower bound on the length loss) and <b>tips</b> (upper bound) "
+                         f"bracket it. The verdict's check C2 uses <b>{esc(p['geometry'])}</b>.</p>")
+            parts.append(table(("geometry", "wear", "median length shift", "share of measured shift",
+                                "median width shift", "measured width shift", "KS distance"), grow))
     else:
         why = (prediction or {}).get("reason") or dem_info.get("reason") or "no DEM run"
         parts.append(f'<p class="note">No prediction: {esc(why)}.</p>')
+
+    # --- where and how evenly the grains wear (the DEM inputs of the prediction)
+    run = ds.nearest(exp.rpm) if ds is not None else None
+    if run is not None and run.wear_profile is not None and len(run.wear_profile):
+        wp = run.wear_profile
+        add_fig("fig_wear_profile", F.wear_profile({c: wp[c].to_numpy() for c in wp.columns}),
+                "wear per sphere of the grain", "Share of each grain's Archard wear charged to each sphere of "
+                "its clump (slot along the long axis), by contact type, from the DEM's chamber contacts; black "
+                "bars: the share of the surface each sphere's segment holds, i.e. what uniform wear would give.")
+    if run is not None and run.convergence is not None and len(run.convergence):
+        cv = run.convergence
+        add_fig("fig_wear_convergence", F.convergence({c: cv[c].to_numpy() for c in cv.columns},
+                                                      exp.milling_time_s, dem_info.get("spread_cv")),
+                "per-grain wear spread against window length",
+                "Coefficient of variation of the per-grain wear summed over a window, against the window "
+                "length: measured in the DEM's averaging window (points) and the model that extends it to "
+                "the milling time (line; ricedem/stats/circulation.py).")
 
     # --- inputs
     parts.append("<h2>Inputs, parameters and software</h2>")
@@ -211,7 +256,13 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
                        nowrap_cols=(0,)))
     parts.append(table(("software", "version"), sorted(versions.items())))
 
-    html = page(mechanism=verdict.dominant_mechanism, reasons=verdict.reasons,
+    if ds is None:
+        source = [f"DEM: none ({dem_info.get('reason') or 'not run'})"]
+    else:
+        source = [f"DEM source: {ds.source}"] + [f"DEM run: {d}" for d in dem_info.get("describe", [])]
+        if not dem_info.get("assessed", True):
+            source.append(f"DEM findings not assessed: {dem_info['not_assessed_reason']}")
+    html = page(mechanism=verdict.dominant_mechanism, reasons=verdict.reasons, source=source,
                 basis=f"{verdict.basis}; DEM wear closes the loop: {verdict.closure}",
                 version=versions.get("ricemill", "?"),
                 generated=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), body="\n".join(parts))

@@ -103,8 +103,8 @@ def predicted(before, after, preds, geometry_text=None, h=None):
     g = np.linspace(allx.min() - 0.5, allx.max() + 0.5, 400)
     hh = h or 0.9 * np.std(before) * before.size ** -0.2
     series = [(before, BEFORE, "-", "measured before"), (after, AFTER, "-", "measured after")]
-    for (lab, p), col in zip(preds.items(), (PRED, CAL)):
-        series.append((p, col, "--", lab))
+    for (lab, p), col, ls in zip(preds.items(), (PRED, CAL, "#b8860b", "#555555"), ("--", "--", ":", "-.")):
+        series.append((p, col, ls, lab))
     for x, col, ls, lab in series:
         ax.plot(g, _kde(x, g, hh), color=col, ls=ls, lw=1.6, label=lab)
         s = np.sort(x)
@@ -249,5 +249,56 @@ def rate_vs_speed(runs, fit, measured=None):
     ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]))
     ax.legend(frameon=False, fontsize=8)
     ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def wear_profile(rows, summary=None):
+    """Share of the wear per sphere of the clump along the grain, by contact type (wear_profile.csv)."""
+    fig, ax = plt.subplots(figsize=(W, H))
+    x = np.asarray(rows["axial_rel"], float)
+    width = 0.6 * (np.min(np.diff(x)) if x.size > 1 else 1.0)
+    total = float(np.sum(rows["total_m3_s"]))
+    bottom = np.zeros_like(x)
+    for t, col in (("pp", BEFORE), ("pr", AFTER), ("ps", PRED)):
+        v = np.asarray(rows[f"{t}_m3_s"], float) / total if total > 0 else np.zeros_like(x)
+        ax.bar(x, v, width, bottom=bottom, color=col, label=TYPE_NAME[t])
+        bottom += v
+    area = None
+    if {"segment_lo_rel", "segment_hi_rel"} <= set(rows):
+        # the share of the surface each sphere's segment holds on a 6.6 x 2.2 mm spheroid
+        from scipy.integrate import quad
+        a, b = 1.0, 2.2 / 6.6
+        e = np.sqrt(1 - b * b)
+        f = [quad(lambda u: 2 * np.pi * b * np.sqrt(1 - e * e * u * u), lo, hi)[0]
+             for lo, hi in zip(rows["segment_lo_rel"], rows["segment_hi_rel"])]
+        area = np.asarray(f) / np.sum(f)
+        ax.plot(x, area, "k_", ms=28, mew=2, label="share of the surface (uniform wear)")
+    ax.set_xlabel("sphere centre along the grain's long axis (fraction of the half-length)")
+    ax.set_ylabel("share of the grain's wear")
+    ax.set_title("Where on the grain the Archard wear happens (DEM)", fontsize=10)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def convergence(rows, milling_time_s=None, cv_used=None):
+    """CV of the per-grain wear against the window length: measured in the run and the model."""
+    fig, ax = plt.subplots(figsize=(W, H))
+    t = np.asarray(rows["window_s"], float)
+    meas = np.asarray(rows["cv_measured"], float)
+    mod = np.asarray(rows["cv_model"], float)
+    ok = np.isfinite(meas)
+    ax.loglog(t[ok], meas[ok], "o", color=AFTER, label="measured in the DEM window")
+    ax.loglog(t, mod, "-", color=BEFORE, label="model: autocovariance + exponential tail")
+    if milling_time_s and cv_used:
+        ax.loglog([milling_time_s], [cv_used], "s", color=PRED, ms=8,
+                  label=f"milling time {milling_time_s:g} s: CV {cv_used:.3g}")
+    ax.set_xlabel("window length, s")
+    ax.set_ylabel("CV of per-grain wear")
+    ax.set_title("Spread of the per-grain wear against the time it is summed over", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, frameon=False)
     fig.tight_layout()
     return fig

@@ -42,8 +42,9 @@ class Raw(str):
     """Already-escaped HTML inside a table cell."""
 
 
-def page(*, mechanism: str, reasons, basis: str, version: str, generated: str, body: str) -> str:
+def page(*, mechanism: str, reasons, basis: str, version: str, generated: str, body: str, source=()) -> str:
     tpl = Template(resources.files("pipelines.report").joinpath("template.html").read_text(encoding="utf-8"))
     return tpl.substitute(mechanism=esc(mechanism), basis=esc(basis), version=esc(version),
                           generated=esc(generated),
+                          source="\n".join(f'<p class="meta source">{esc(x)}</p>' for x in source),
                           reasons="\n".join(f"    <li>{esc(r)}</li>" for r in reasons), body=body)

@@ -1,4 +1,5 @@
 """``ricemill validate`` end to end on generated folders, and its bad-input lines."""
+import html
 import json
 import re
 import sys
@@ -125,19 +126,20 @@ def test_default_dem_run_is_cached(tmp_path, monkeypatch):
 import sys
 from pathlib import Path
 from pipelines import synthetic as S
-assert sys.argv[1:3] == ["simulate", "--out"] and sys.argv[4:] == ["--fidelity", "smoke"], sys.argv
+assert sys.argv[1:3] == ["simulate", "--out"] and sys.argv[4:] == ["--fidelity", "warm-fast", "--rpm", "1400"], sys.argv
 with open({str(calls)!r}, "a") as f:
     f.write("x")
 S.write_dem_run(Path(sys.argv[3]), 1400.0, n_grains=200)
 """)
     monkeypatch.setattr(dem_mod, "ricedem_command", lambda: cmd)
     for i in range(2):
-        ds, reason = dem_mod.run_default(tmp_path / "cache", log=lambda m: None)
+        ds, reason = dem_mod.run_default(tmp_path / "cache", log=lambda m: None, rpm=1400.0)
         assert ds is not None, reason
         assert ds.rpms.tolist() == [1400.0] and len(ds.runs[0].grain_wear) == 200
     assert calls.read_text() == "x"  # the second call reused the cache
     runs = list((tmp_path / "cache" / "dem").iterdir())
-    assert len(runs) == 1 and runs[0] == dem_mod.cache_dir_for(tmp_path / "cache")
+    assert len(runs) == 1 and runs[0] == dem_mod.cache_dir_for(tmp_path / "cache", rpm=1400.0)
+    assert runs[0].name.startswith("vertical-mill-warm-fast-1400rpm-")
 
 
 def test_default_dem_failure_falls_back_to_photos(folders, tmp_path, monkeypatch):
@@ -214,3 +216,77 @@ def test_click_usage_errors_are_one_line(folders):
     one_line_exit2(invoke("--frobnicate"), "--frobnicate")
     res = CliRunner().invoke(main, ["validate", "--help"])
     assert res.exit_code == 0 and "--milling-degree" in res.output
+
+
+def _rules(v):
+    return {r["id"]: r for r in v["rules"]}
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(fidelity="smoke", purpose="wiring-check"), "is a wiring check (fidelity 'smoke'"),
+    (dict(fidelity="quick", purpose="trends"), "shows trends, not rates"),
+    (dict(steady_reached=False), "did not reach steady state"),
+    (dict(rpm=1050.0), "the only DEM speed is 1050 rpm and the experiment ran at 1400 rpm"),
+])
+def test_dem_that_cannot_stand_for_the_experiment_is_not_assessed(folders, tmp_path, kw, needle):
+    rpm = kw.pop("rpm", 1400.0)
+    run = S.write_dem_run(tmp_path / "run", rpm, profile_share=[1, 1, 1, 1, 1], spread_cv_60s=0.2, **kw)
+    out = tmp_path / "o"
+    res = invoke("--before", folders["before"], "--after", folders["abraded"], "--dem", run, "--out", out,
+                 "--bootstrap", "200")
+    assert res.exit_code == 0, res.output
+    v = json.loads((out / "verdict.json").read_text())
+    assert v["dominant_mechanism"] == "abrasion"                      # the photos still decide
+    assert v["basis"].startswith("photos only; DEM not assessed (") and needle in v["basis"], v["basis"]
+    assert v["closure"].startswith("not assessed (")
+    r = _rules(v)
+    for rid in ("C1-archard-rate", "C2-shift-explained", "P2-tail-not-predicted", "F4-breakage-impacts",
+                "A5-gentle-contacts"):
+        assert r[rid]["available"] is False and not r[rid]["fired"], rid
+        assert r[rid]["values"].get("implied_K") is None
+        assert r[rid]["text"].startswith("not assessed (") and needle in r[rid]["text"], (rid, r[rid]["text"])
+    assert v["evidence"]["archard"] is None
+    page = html.unescape((out / "report.html").read_text())
+    head = page.split("<h2>Rules")[0]
+    assert "DEM findings not assessed: " in head and needle in head       # the first lines say so
+    archard = page.split("<h2>Predicted")[0].split("Archard prediction against")[-1]
+    assert "rate and implied K: not assessed (" in archard and "ratio DEM / measured" not in archard
+    assert "No prediction: not assessed (" in page
+
+
+def test_dem_geometry_is_the_default_and_all_three_are_reported(folders, tmp_path):
+    run = S.write_dem_run(tmp_path / "run", 1400.0, profile_share=[0, 0, 0, 0, 1], spread_cv_60s=0.2)
+    out = tmp_path / "o"
+    res = invoke("--before", folders["before"], "--after", folders["abraded"], "--dem", run, "--out", out,
+                 "--bootstrap", "200")
+    assert res.exit_code == 0, res.output
+    v = json.loads((out / "verdict.json").read_text())
+    assert v["basis"] == "photos and DEM"
+    pred = v["evidence"]["prediction"]
+    assert pred["geometry"] == "dem" and "gamma distribution" in pred["grain_volume_method"]
+    assert pred["spread_cv"] == pytest.approx(0.2, rel=1e-9)
+    by = pred["by_geometry"]
+    assert set(by) == {"dem", "uniform", "tips"}
+    shift = {g: by[g]["dem"]["median_shift"]["value"] for g in by}
+    assert shift["tips"] < shift["dem"] < shift["uniform"] < 0          # one end wears: between the bounds
+    assert by["dem"]["dem"]["median_width_shift_mm"] == pytest.approx(0.0, abs=1e-9)   # end wear: no width loss
+    page = (out / "report.html").read_text()
+    for g in ("dem", "uniform", "tips"):
+        assert f"<td>{g}</td>" in page, g
+    assert "fig_wear_profile.png" in v["figures"]
+    # --wear-geometry uniform is honoured and dem stays beside it
+    res = invoke("--before", folders["before"], "--after", folders["abraded"], "--dem", run, "--out", out,
+                 "--bootstrap", "200", "--wear-geometry", "uniform")
+    v = json.loads((out / "verdict.json").read_text())
+    assert v["evidence"]["prediction"]["geometry"] == "uniform"
+    assert set(v["evidence"]["prediction"]["by_geometry"]) == {"dem", "uniform", "tips"}
+
+
+def test_dem_geometry_without_a_profile_is_refused_in_words(folders, tmp_path):
+    run = S.write_dem_run(tmp_path / "run", 1400.0)
+    out = tmp_path / "o"
+    res = invoke("--before", folders["before"], "--after", folders["abraded"], "--dem", run, "--out", out,
+                 "--bootstrap", "200", "--wear-geometry", "dem")
+    assert res.exit_code == 0, res.output
+    v = json.loads((out / "verdict.json").read_text())
+    assert "needs the DEM's wear profile" in _rules(v)["C2-shift-explained"]["text"]

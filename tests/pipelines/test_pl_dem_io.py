@@ -70,5 +70,5 @@ def test_sweep_with_missing_run(tmp_path):
 def test_cache_key_has_version_and_scene(tmp_path):
     p = dem.cache_dir_for(tmp_path)
     assert p.parent == tmp_path / "dem"
-    assert p.name.startswith(f"vertical-mill-smoke-v{dem.ricemill_version()}-")
+    assert p.name.startswith(f"vertical-mill-warm-fast-v{dem.ricemill_version()}-")
     assert dem.cache_dir_for(tmp_path, fidelity=None).name.startswith("vertical-mill-v")
