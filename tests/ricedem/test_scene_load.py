@@ -141,3 +141,18 @@ def test_fidelity_default_preset(tmp_path):
     sc = load_scene(copy)
     assert sc.data["fidelity"] == "warm-fast"
     assert Path(sc.data["simulation"]["initial_state"]) == (src.parent / "vertical-mill-steady-1400.npz").resolve()
+
+
+def test_preset_purpose_and_accuracy_reach_the_resolved_scene(tmp_path):
+    d = load_scene("vertical-mill", fidelity="smoke").data
+    assert d["fidelity_purpose"] == "wiring-check" and "not for numbers" in d["fidelity_accuracy"]
+    assert load_scene("vertical-mill").data["fidelity_purpose"] == "numbers"
+    assert load_scene(write(tmp_path, MIN)).data["fidelity_purpose"] is None       # no preset asked for
+    bad = write(tmp_path, MIN.replace('[fidelity.quick]\n', '[fidelity.quick]\npurpose = "guess"\n'))
+    with pytest.raises(SceneError, match=r"fidelity.quick.purpose: must be one of reference, numbers, trends, "
+                                         r"wiring-check, got 'guess'"):
+        load_scene(bad, fidelity="quick")
+    ok = write(tmp_path, MIN.replace('[fidelity.quick]\n', '[fidelity.quick]\npurpose = "trends"\n'
+                                                           'accuracy = "10 % low"\n'), "ok.toml")
+    d = load_scene(ok, fidelity="quick").data
+    assert (d["fidelity_purpose"], d["fidelity_accuracy"], d["simulation"]["duration"]) == ("trends", "10 % low", 1e-3)
