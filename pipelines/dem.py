@@ -1,7 +1,7 @@
 """DEM results: read and check ``ricedem`` run and sweep folders, or run the default mill.
 
 I/O only (plus the straight-line fit of the rates over speed).  A run folder
-holds the files of CONTRACTS.md (``summary.json`` with ``format_version``,
+holds the files of docs/contracts.md (``summary.json`` with ``format_version``,
 ``regions.csv``, ``porosity.csv``, ``timeseries.csv``, ``velocity_pdf.csv``,
 ``grain_wear.csv``; optional ``wear_profile.csv`` and
 ``grain_wear_convergence.csv``); a sweep folder holds ``sweep.json`` and one

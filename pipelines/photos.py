@@ -1,7 +1,7 @@
 """Photo sets: a folder of photos (measured with ricepsd) or a finished ``ricepsd measure`` folder.
 
 I/O only.  A folder that holds ``kernels.csv`` is read as a ``ricepsd measure``
-output (CONTRACTS.md); any other folder must hold photos, which are measured
+output (docs/contracts.md); any other folder must hold photos, which are measured
 through ``ricepsd.measure_images`` (or, if that API is missing, the
 ``ricepsd measure`` command line).  :func:`check_photo_dir` is the fast check
 that runs before any long work.

@@ -1,7 +1,7 @@
 """Inputs with known answers: kernel tables and DEM folders built from chosen numbers.
 
 For the tests, the browser check and anyone who wants to see what the report
-says for a known case.  The folders have the layout of CONTRACTS.md
+says for a known case.  The folders have the layout of docs/contracts.md
 (``ricepsd measure`` output; ``ricedem simulate`` run folder; ``ricedem sweep``
 folder), so they exercise the same readers as real data.
 """

@@ -1,4 +1,4 @@
-"""Write the mill's result tables (CONTRACTS.md names and columns).
+"""Write the mill's result tables (docs/contracts.md names and columns).
 
 Only this module knows about files; it takes the plain dict of
 :meth:`ricedem.stats.ContactStatistics.result` plus the time series.

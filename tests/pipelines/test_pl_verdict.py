@@ -130,3 +130,19 @@ def test_documented_rules_exist_in_code():
     import re
     ids = set(re.findall(r"^\| ([GFAPC]\d-[a-z-]+) \|", DOCS.read_text(), re.M))
     assert ids == set(V.RULE_IDS)
+
+
+def test_numbers_like_the_seeds_after_milling_read_as_fragments(before):
+    """The seed's Fig. 7 after milling: CU 1.75, CC 1.53, with the Fig. 5 peak one 1 mm bin lower.
+    Whole kernels alone cannot give those (a peak shift keeps CU ~ 1.1 and CC ~ 1; a symmetric
+    broadening to CU 1.75 gives CC ~ 1.08): CC 1.53 needs a lower tail, here 15 % of the kernels
+    as pieces of 2.5-3.75 mm. docs/verdict.md ('The seed's own numbers') states this outcome."""
+    rng = np.random.default_rng(3)
+    after = np.concatenate([rng.normal(5.75, 0.35, 340), rng.uniform(2.5, 3.75, 60)])
+    q = E.hazen_quantiles(np.sort(after), [0.1, 0.3, 0.6])
+    assert q[2] / q[0] == pytest.approx(1.75, abs=0.05) and q[1] ** 2 / (q[2] * q[0]) == pytest.approx(1.53, abs=0.05)
+    v = judge(before, after, gentle())
+    assert v.dominant_mechanism == "fragmentation"
+    assert {"F1-excess-fragments", "F2-second-mode"} <= {r.id for r in v.rules if r.fired}
+    shift_only = judge(before, rng.normal(5.75, 0.35, 400), gentle())
+    assert shift_only.dominant_mechanism == "abrasion"

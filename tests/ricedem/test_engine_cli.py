@@ -1,4 +1,4 @@
-"""`ricedem simulate`: outputs per CONTRACTS.md, exit codes, checkpoints and --resume."""
+"""`ricedem simulate`: outputs per docs/contracts.md, exit codes, checkpoints and --resume."""
 import csv
 import json
 

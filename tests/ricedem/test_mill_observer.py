@@ -1,5 +1,5 @@
 """The mill observer end to end on a synthetic simulation: files and columns
-as CONTRACTS.md names them, steady-state detection, checkpoint/resume."""
+as docs/contracts.md names them, steady-state detection, checkpoint/resume."""
 import csv
 import json
 from types import SimpleNamespace

@@ -1,4 +1,4 @@
-"""Scene loading and validation: the CONTRACTS.md minimal subset, errors naming file/key."""
+"""Scene loading and validation: the docs/contracts.md minimal subset, errors naming file/key."""
 import textwrap
 
 import pytest
