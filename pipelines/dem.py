@@ -105,7 +105,7 @@ class DemRun:
         return (f"fidelity '{fid}' ({purpose}{'; ' + acc if acc else ''}), {s.get('n_particles')} grains, "
                 f"{_g(s.get('simulated_s'))} s simulated, steady state from {_g(steady)} s"
                 f"{' (NOT reached)' if reached is False else ''}, averaged over {_g(span)} s, "
-                f"{_g(s.get('rpm'))} rpm, cost {_g(wall)} s wall on {s.get('threads', '?')} thread(s)")
+                f"{s.get('rpm'):g} rpm, cost {_wall(wall)} on {s.get('threads', '?')} thread(s)")
 
     @property
     def rpm(self) -> float:
@@ -228,6 +228,12 @@ def fit_line(x, y, sigma=None) -> LineFit:
     else:
         cov = np.full((2, 2), np.nan)
     return LineFit(float(p[0]), float(p[1]), r2, tuple(map(tuple, cov.tolist())))
+
+
+def _wall(v) -> str:
+    if not _num(v):
+        return "unknown wall time"
+    return f"{v:.0f} s wall" + (f" ({v / 60:.1f} min)" if v >= 120 else "")
 
 
 def _g(v) -> str:

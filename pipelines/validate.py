@@ -253,7 +253,7 @@ def _geometry_row(o, dem_info) -> str:
         how = "default: the DEM's wear profile" if g == "dem" else "default without a DEM wear profile"
     else:
         how = "--wear-geometry"
-    return f"{g} ({how}): {wear_mod.DESCRIPTION[g]}; uniform and tips shown beside it as the bounds"
+    return f"{g} ({how}): {wear_mod.DESCRIPTION[g]}; uniform and tips shown beside it"
 
 
 def _inputs_table(o, plan, before, after, ds, dem_info, exp) -> list:

@@ -25,7 +25,8 @@ b = c = W/2, volume V0 = 4/3 pi a b^2.  Three geometries:
 * ``uniform``: the same depth d everywhere (wear spread over the whole
   surface).  The worn kernel is taken as the spheroid with semi-axes
   (a - d, b - d); d solves 4/3 pi (a - d)(b - d)^2 = V0 - dV; L' = L - 2 d,
-  W' = W - 2 d.  A lower bound on the length loss.
+  W' = W - 2 d.  Wear with no preferred place; not a bound: wear that
+  favours the flanks (as the mill's does, docs/mill.md) shortens less.
 * ``tips``: all the wear comes off the two ends as flat cuts (an upper bound
   on the length loss).  Two caps of height h are cut off the long axis; each
   holds pi b^2 (h - (a^3 - (a - h)^3) / (3 a^2)).  L' = L - 2 h, W' = W.
@@ -44,7 +45,7 @@ DESCRIPTION = {
     "dem": "surface recession where the DEM grain wore (wear share per sphere of the clump along the long "
            "axis, uniform depth within each sphere's segment, Steiner's shell volume)",
     "uniform": "uniform surface recession of an axisymmetric ellipsoid (length x measured width), "
-               "length loss = twice the recession depth (lower bound on length loss)",
+               "length loss = twice the recession depth (wear with no preferred place)",
     "tips": "all wear removed from the two ends of an axisymmetric ellipsoid as flat cuts "
             "(upper bound on length loss)",
 }

@@ -225,8 +225,9 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
                              _f(r["ks_distance"])))
         if grow:
             parts.append("<h3>The three wear geometries side by side</h3><p><b>dem</b>: where the DEM grain "
-                         "wore; <b>uniform</b> (lower bound on the length loss) and <b>tips</b> (upper bound) "
-                         f"bracket it. The verdict's check C2 uses <b>{esc(p['geometry'])}</b>.</p>")
+                         "wore; <b>uniform</b> (the same depth everywhere) and <b>tips</b> (the upper bound of the "
+                         "length loss) "
+                         f"are shown beside it. The verdict's check C2 uses <b>{esc(p['geometry'])}</b>.</p>")
             parts.append(table(("geometry", "wear", "median length shift", "share of measured shift",
                                 "median width shift", "measured width shift", "KS distance"), grow))
     else:

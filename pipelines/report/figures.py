@@ -278,7 +278,8 @@ def wear_profile(rows, summary=None):
     ax.set_ylabel("share of the grain's wear")
     ax.set_title("Where on the grain the Archard wear happens (DEM)", fontsize=10)
     ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8, frameon=False)
+    ax.set_ylim(0, 1.35 * max(float(bottom.max()), float(area.max()) if area is not None else 0.0))
+    ax.legend(fontsize=8, frameon=False, loc="upper left", ncol=2)
     fig.tight_layout()
     return fig
 
