@@ -29,6 +29,11 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
     if total <= 0:
         raise SceneError(f"{scene.fname}: simulation.duration: must be > 0 (or give --duration)")
     ck_every = float(sim_cfg["checkpoint_every"] if checkpoint_every is None else checkpoint_every)
+    for o in d["observers"]:
+        check = _observer_check_run(o["factory"])
+        why = check(d, total) if check is not None else None
+        if why:
+            raise SceneError(f"{scene.fname}: observers: {why}")
     vtk = float(d["output"]["vtk_every"] if vtk_every is None else vtk_every)
     (out / "scene_resolved.json").write_text(scene.to_json())
     sim = Simulation(scene, threads=threads)
@@ -86,6 +91,15 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
     if ck_every > 0:
         sim.save_checkpoint(ck)
     return write_summary(sim, out / "summary.json", extra)
+
+
+def _observer_check_run(factory: str):
+    """The ``check_run(scene_data, duration)`` of a built-in observer's module, or None."""
+    mod = factory.partition(":")[0]
+    if not mod.startswith("ricedem."):
+        return None
+    import importlib
+    return getattr(importlib.import_module(mod), "check_run", None)
 
 
 def _rpm(d):

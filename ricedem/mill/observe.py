@@ -46,6 +46,63 @@ DEFAULTS = {
 }
 
 
+_POSITIVE = ("archard_k", "hardness", "region_height", "steady_window", "steady_rel_tol", "breakage_speed",
+             "timeseries_every", "pdf_v_max")
+_COUNTS = ("n_regions", "n_blocks", "pdf_bins")
+
+
+def check_params(params: dict | None, scene_data: dict) -> list[tuple[str, str]]:
+    """Problems with the observer's ``params`` as (key, reason) pairs, before any run starts.
+
+    Unknown names (with the closest known one), non-numbers, values that must be positive or
+    whole, and regions that would run past the top of the screen.
+    """
+    import difflib
+    out: list[tuple[str, str]] = []
+    params = params or {}
+    for k in sorted(set(params) - set(DEFAULTS)):
+        near = difflib.get_close_matches(k, list(DEFAULTS), n=1)
+        out.append((k, "unknown parameter" + (f"; did you mean {near[0]!r}?" if near else "")
+                    + f" (known: {', '.join(sorted(DEFAULTS))})"))
+    for k, v in params.items():
+        if k not in DEFAULTS:
+            continue
+        if k == "wear_profile":
+            if not isinstance(v, bool):
+                out.append((k, f"must be true or false, got {v!r}"))
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            out.append((k, f"must be a number, got {v!r}"))
+        elif k in _COUNTS and (v != int(v) or v < 1):
+            out.append((k, f"must be a whole number >= 1, got {v!r}"))
+        elif k in _POSITIVE and not v > 0:
+            out.append((k, f"must be > 0, got {v!r}"))
+    if out:
+        return out
+    p = {**DEFAULTS, **params}
+    try:
+        dims = mill_dimensions(scene_data)
+    except (ValueError, TypeError, KeyError) as exc:
+        return [("walls", str(exc))]
+    top = dims.rib_z0 + float(p["region_height"]) * int(p["n_regions"])
+    if top > dims.screen_top + 1e-9:
+        out.append(("n_regions", f"{int(p['n_regions'])} regions of {p['region_height']:g} m from z = {dims.rib_z0:g} m "
+                                 f"reach z = {top:.4g} m, past the top of the screen ({dims.screen_top:g} m)"))
+    return out
+
+
+def check_run(scene_data: dict, duration: float) -> str | None:
+    """Why a run of ``duration`` seconds would give the observer nothing, or None."""
+    try:
+        start, _ = shaft_motion(scene_data)
+    except ValueError as exc:
+        return str(exc)
+    if start >= duration:
+        return (f"the shaft starts at {start:g} s (walls.*.motion.start) but the run ends at {duration:g} s: "
+                "the mill observer would see no milling; raise the duration or start the shaft earlier")
+    return None
+
+
 def mill_dimensions(scene_data: dict) -> MillDimensions:
     """Merge the builder params of every mill wall into one MillDimensions;
     a dimension given differently by two walls is refused, naming both."""

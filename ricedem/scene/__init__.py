@@ -287,7 +287,26 @@ _SIM_KEYS = {"dt", "duration", "gravity", "effects", "domain", "skin", "dt_max_f
              "force_dt", "seed", "max_overlap_fraction", "on_leave", "normal_attraction",
              "checkpoint_every", "description", "initial_state", "sort_every"}
 _TOP_KEYS = {"simulation", "materials", "interactions", "templates", "particles", "factories",
-             "walls", "observers", "output", "mill", "regions", "description", "name"}
+             "walls", "observers", "output", "description", "name"}
+
+
+def _check_observer_params(ctx: _Ctx, p: str, factory: str, params: dict, data: dict) -> None:
+    """A built-in observer's parameters are checked as the scene loads (its module's
+    ``check_params``), so that a wrong value fails in a line before any state is loaded.
+    Factories from outside ricedem are not imported here."""
+    mod_name = factory.partition(":")[0]
+    if not mod_name.startswith("ricedem."):
+        return
+    import importlib
+    try:
+        mod = importlib.import_module(mod_name)
+    except ImportError as exc:
+        ctx.err(f"{p}.factory", f"cannot load {factory!r}: {exc}")
+    check = getattr(mod, "check_params", None)
+    if check is None:
+        return
+    for key, msg in check(params, data):
+        ctx.err(f"{p}.params.{key}", msg)
 
 
 def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
@@ -599,6 +618,7 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
             ctx.err(f"{p}.params", "must be a table")
         obs.append({"factory": fac, "sample_every": int(se), "params": prm,
                     "name": o.get("name", fac)})
+        _check_observer_params(ctx, p, fac, prm, data)
 
     out_in = data.get("output", {})
     _keys(ctx, out_in, {"vtk_every", "progress_every", "timeseries_every"}, "output")
@@ -611,8 +631,8 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
     res = {"simulation": sim, "materials": mats, "interactions": inters, "templates": temps,
            "particles": parts, "particles_file": pfile, "factories": facts, "walls": walls,
            "observers": obs, "output": output}
-    # opaque sections for plugins (e.g. the mill): passed through unvalidated
-    for k in ("mill", "regions", "description", "name"):
+    # free text, passed through
+    for k in ("description", "name"):
         if k in data:
             res[k] = copy.deepcopy(data[k])
     return res

@@ -75,3 +75,43 @@ def test_default_mill_run_names_its_preset(tmp_path):
     assert res.exit_code == 2 and "raise simulation.duration" in res.output
     assert "Traceback" not in res.output
     assert (tmp_path / "o" / "particles_final.csv").exists()
+
+
+def _one_line_exit_2(res, *needles):
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip() and not ln.startswith("ricedem: vertical-mill:")]
+    assert len(lines) == 1 and "Traceback" not in res.output, res.output
+    for n in needles:
+        assert n in lines[0], lines[0]
+    return lines[0]
+
+
+def test_wrong_mill_observer_values_fail_before_the_state_loads(tmp_path):
+    """A wrong observer value is refused as the scene loads, one line naming the file and the key,
+    exit 2, and no run folder content (the 6000-grain state was never loaded)."""
+    out = tmp_path / "o"
+    cases = [
+        (["observers.0.params.n_regions=9"], ("vertical-mill.toml: observers[0].params.n_regions: 9 regions of "
+                                              "0.01 m from z = 0.05 m reach z = 0.14 m, past the top of the screen")),
+        (["observers.0.params.n_region=8"], ("observers[0].params.n_region: unknown parameter; "
+                                             "did you mean 'n_regions'?",)),
+        (["observers.0.params.hardness=-1"], ("observers[0].params.hardness: must be > 0, got -1",)),
+        (["observers.0.params.n_blocks=2.5"], ("observers[0].params.n_blocks: must be a whole number >= 1",)),
+        (["walls.shaft.motion.start=5", "walls.screw.motion.start=5", "walls.ribs.motion.start=5"],
+         ("observers: the shaft starts at 5 s (walls.*.motion.start) but the run ends at 0.6 s",)),
+    ]
+    for sets, needles in cases:
+        args = ["simulate", "--out", str(out)]
+        for s in sets:
+            args += ["--set", s]
+        res = CliRunner().invoke(main, args)
+        _one_line_exit_2(res, *(needles if isinstance(needles, tuple) else (needles,)))
+        assert not (out / "summary.json").exists() and not (out / "checkpoint.npz").exists()
+
+
+def test_unknown_top_level_tables_are_refused(tmp_path):
+    for table in ("[mill]\nrpm = 1400\n", "[regions]\nn = 8\n", "[outputs]\nvtk_every = 1\n"):
+        res = CliRunner().invoke(main, ["simulate", _scene(tmp_path, MIN + "\n" + table), "--out",
+                                        str(tmp_path / "o")])
+        name = table.split("]")[0][1:]
+        _one_line_exit_2(res, f"s.toml: {name}: unknown key (allowed: ")
