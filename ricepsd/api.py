@@ -72,7 +72,7 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     """Measure every kernel in the given photos or folders.
 
     Returns a :class:`MeasureResult` whose ``kernels``, ``images`` and
-    ``psd`` tables and ``summary`` dict follow CONTRACTS.md.  With ``out_dir``
+    ``psd`` tables and ``summary`` dict follow docs/contracts.md.  With ``out_dir``
     the same are written there, plus ``overlays/`` and ``psd.png``.
     A photo that cannot be measured becomes an error row; it never stops the
     others.  ``ValueError`` is raised for invalid options.

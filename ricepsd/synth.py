@@ -59,6 +59,8 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+from .synth_wear import abrade, kernel_axis, revolved_volume
+
 __all__ = [
     "SynthPhoto",
     "kernel_outline",
@@ -74,6 +76,7 @@ __all__ = [
     "kernel_labels",
     "polygons_intersect",
     "make_photo",
+    "wear_kernels",
     "write_photo",
     "read_truth",
     "sample_set_specs",
@@ -531,6 +534,9 @@ _TRUTH_COLUMNS = [
     "length_mm", "width_mm", "visible_fraction",
 ]
 
+# extra truth columns of a photo made with ``wear_fraction``
+_WEAR_COLUMNS = ["length0_mm", "width0_mm", "volume0_mm3", "volume_mm3", "wear_fraction"]
+
 
 def _draw_size(rng, spec, n, lo_frac=0.5):
     mean, sd = (float(spec[0]), float(spec[1])) if np.ndim(spec) else (float(spec), 0.0)
@@ -552,6 +558,37 @@ def _make_kernel_local(rng, L, W, broken, keep, n_vertices):
     if broken:
         p = break_outline(p, rng, keep=keep)
     return p
+
+
+def wear_kernels(outlines, wear_fraction, rng: np.random.Generator, *,
+                 n_vertices: int | None = None) -> tuple[list, dict]:
+    """Abrade kernel outlines (mm, kernel frames) by Firey's Gauss-curvature
+    flow (:func:`ricepsd.synth_wear.abrade`).
+
+    ``wear_fraction = (mean, sd)``: each kernel's removed volume fraction is
+    drawn from a normal distribution truncated at +-3 sd (and at
+    ``0.1 * mean``), then all fractions are scaled by one common factor so
+    that the removed volume summed over the kernels is exactly ``mean`` of
+    their summed volume (a milling degree is a property of the batch).
+    Returns the worn outlines and ``{"fraction", "volume0", "volume",
+    "removed_fraction"}`` (per-kernel arrays and the batch total)."""
+    mean, sd = (float(wear_fraction[0]), float(wear_fraction[1])) \
+        if np.ndim(wear_fraction) else (float(wear_fraction), 0.0)
+    if not (0.0 < mean < 1.0 and sd >= 0.0 and mean + 3.0 * sd < 1.0):
+        raise ValueError("wear_fraction must be (mean, sd) with 0 < mean < 1, sd >= 0 "
+                         "and mean + 3 sd < 1")
+    n = len(outlines)
+    f = _draw_size(rng, (mean, sd), n, lo_frac=0.1)
+    v0 = np.array([revolved_volume(p, kernel_axis(p)[:2]) for p in outlines])
+    if n and sd > 0:
+        f = f * (mean * v0.sum() / float(np.dot(f, v0)))
+    worn, v1 = [], np.empty(n)
+    for k, p in enumerate(outlines):
+        r = abrade(p, float(f[k]), n_vertices=n_vertices)
+        worn.append(r.outline)
+        v1[k] = r.volume_after
+    total = 1.0 - v1.sum() / v0.sum() if n else 0.0
+    return worn, {"fraction": f, "volume0": v0, "volume": v1, "removed_fraction": float(total)}
 
 
 def _touch_distance(a, b, d, t_hi):
@@ -794,7 +831,7 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
                background_texture: float = 2.0, background="dark",
                shadow: float = 0.0, shadow_angle_deg: float = 45.0,
                shadow_offset_mm: float = 0.3, shadow_blur_mm: float = 0.3,
-               min_gap_mm: float = 0.5,
+               min_gap_mm: float = 0.5, wear_fraction=None,
                n_vertices: int = 256, seed: int = 0) -> SynthPhoto:
     """Generate one synthetic photo of rice kernels with exact truth.
 
@@ -809,8 +846,20 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
     - ``colour``: ``"brown"`` (tan brown rice), ``"white"`` (milled) or an
       RGB tuple.  ``brightness_sd``: per-kernel brightness spread;
       ``shading``: relative darkening from kernel centre to edge.
-    - ``broken_fraction``: fraction of kernels cut by a random chord;
-      ``broken_keep``: ``"larger"``, ``"smaller"`` or ``"random"`` piece.
+    - ``wear_fraction``: ``None`` (default) or ``(mean, sd)``: kernels drawn
+      from ``length_mm``/``width_mm`` are then worn by Firey's
+      Gauss-curvature flow (:func:`wear_kernels`,
+      :mod:`ricepsd.synth_wear`), each losing a fraction of its volume (as
+      a body of revolution about its long axis) drawn from N(mean, sd)
+      truncated at +-3 sd, rescaled so that the photo's kernels together
+      lose exactly ``mean`` of their volume.  Adds the truth columns
+      ``length0_mm, width0_mm`` (drawn size), ``volume0_mm3`` (drawn
+      kernel), ``volume_mm3`` (the rendered outline), ``wear_fraction``
+      (removed by wear), ``meta["wear"]`` and ``params["wear_fraction"]``.
+    - ``broken_fraction``: fraction of kernels cut by a random chord (after
+      wear; with ``wear_fraction`` the drawn and worn kernels do not
+      depend on it); ``broken_keep``: ``"larger"``, ``"smaller"`` or
+      ``"random"`` piece.
     - ``cluster_fraction``: fraction of kernels placed in touching clusters
       of 2 to ``max_cluster_size`` (default 3; sizes drawn with weights
       1/(s-1)^2, so mostly pairs), each kernel side by side with, end to end
@@ -852,7 +901,9 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
     area_px2``, the same in mm, ``angle_deg``, ``broken``, ``cluster_id``
     (-1 if free), ``touches_border``, plus ``major_ij_*``/``minor_ij_*``
     (ImageJ's area-equalised ellipse), ``feret_angle_deg, perimeter_px,
-    solidity, length_mm, width_mm, visible_fraction``.
+    solidity, length_mm, width_mm`` (the kernel's extent along / across its
+    own axis, after wear, before breaking), ``visible_fraction``; with
+    ``wear_fraction`` also the columns listed there.
     """
     params = dict(px_per_mm=px_per_mm, size=list(size), n_kernels=n_kernels,
                   length_mm=list(np.atleast_1d(length_mm)), width_mm=list(np.atleast_1d(width_mm)),
@@ -868,6 +919,8 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
                   shadow=shadow, shadow_angle_deg=shadow_angle_deg,
                   shadow_offset_mm=shadow_offset_mm, shadow_blur_mm=shadow_blur_mm,
                   min_gap_mm=min_gap_mm, n_vertices=n_vertices, seed=seed)
+    if wear_fraction is not None:
+        params["wear_fraction"] = [float(v) for v in np.atleast_1d(wear_fraction)]
     if px_per_mm <= 0:
         raise ValueError("px_per_mm must be positive")
     if ref_shape not in ("square", "strip", "disc", None):
@@ -881,7 +934,7 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
         raise ValueError("border_kernels exceeds n_kernels")
     ppm = float(px_per_mm)
     names = ["sizes", "shapes", "broken", "clusters", "place", "ref", "distract",
-             "debris", "look", "light", "noise", "background"]
+             "debris", "look", "light", "noise", "background", "wear"]
     rngs = dict(zip(names, (np.random.default_rng(s)
                             for s in np.random.SeedSequence(seed).spawn(len(names)))))
 
@@ -904,9 +957,29 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
     Ws = np.minimum(Ws, 0.9 * Ls)
     is_broken = rngs["broken"].random(n_kernels) < broken_fraction
     local = []
-    for k in range(n_kernels):
-        local.append(_make_kernel_local(rngs["shapes"], Ls[k], Ws[k], bool(is_broken[k]),
-                                        broken_keep, n_vertices))
+    wear = None
+    if wear_fraction is None:
+        for k in range(n_kernels):
+            local.append(_make_kernel_local(rngs["shapes"], Ls[k], Ws[k], bool(is_broken[k]),
+                                            broken_keep, n_vertices))
+        Lt, Wt = Ls, Ws
+    else:
+        # outlines, wear fractions and worn outlines do not depend on
+        # broken_fraction: the chords come from the wear stream, after the
+        # fractions
+        drawn = [kernel_outline(Ls[k], Ws[k], n_vertices=n_vertices, rng=rngs["shapes"])
+                 for k in range(n_kernels)]
+        worn, wear = wear_kernels(drawn, wear_fraction, rngs["wear"], n_vertices=n_vertices)
+        Lt = np.array([np.ptp(p[:, 0]) for p in worn])
+        Wt = np.array([np.ptp(p[:, 1]) for p in worn])
+        axes = [kernel_axis(p)[:2] for p in drawn]
+        vol = wear["volume"].copy()
+        for k in range(n_kernels):
+            p = worn[k]
+            if is_broken[k]:
+                p = break_outline(p, rngs["wear"], keep=broken_keep)
+                vol[k] = revolved_volume(p, axes[k])
+            local.append(p)
 
     gap_px = max(min_gap_mm * ppm, 3.0)
     margin = gap_px + 2.0
@@ -1020,7 +1093,7 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
     for gid, gsize in enumerate(groups):
         ids = list(order[idx:idx + gsize])
         idx += gsize
-        members = [(local[i], Ls[i], Ws[i]) for i in ids]
+        members = [(local[i], Lt[i], Wt[i]) for i in ids]
         group, contacts = _build_cluster(rc, members, max_overlap_mm)
         for _ in range(2000):
             phi = rp.uniform(0, 2 * np.pi)
@@ -1045,7 +1118,7 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
         for _ in range(5000):
             ang = rp.uniform(0, 2 * np.pi)
             side = int(rp.integers(0, 4))
-            L = Ls[kid] * ppm
+            L = Lt[kid] * ppm
             off = rp.uniform(-0.3, 0.3) * L
             if side == 0:
                 c = np.array([off, rp.uniform(L, H - L)])
@@ -1091,11 +1164,11 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
         tint = rl.normal(0.0, 0.006 if colour != "brown" else 0.02, 3)
         col = tuple(np.clip(base_col * bright * (1.0 + tint), 0, 255))
         objs.append(_Obj("kernel", poly, col,
-                         frame=(centre[0], centre[1], ang, 0.5 * Ls[kid] * ppm, 0.5 * Ws[kid] * ppm),
+                         frame=(centre[0], centre[1], ang, 0.5 * Lt[kid] * ppm, 0.5 * Wt[kid] * ppm),
                          shading=shading, style="kernel"))
         tr = polygon_truth(poly)
         tb = _touches_border(poly, W, H)
-        rows.append({
+        row = {
             "kernel_id": kid, "x_px": tr["cx"], "y_px": tr["cy"],
             "major_px": tr["major"], "minor_px": tr["minor"], "feret_px": tr["feret"],
             "min_feret_px": tr["min_feret"], "area_px2": tr["area"],
@@ -1106,10 +1179,15 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
             "major_ij_px": tr["major_ij"], "minor_ij_px": tr["minor_ij"],
             "major_ij_mm": tr["major_ij"] / ppm, "minor_ij_mm": tr["minor_ij"] / ppm,
             "feret_angle_deg": tr["feret_angle_deg"], "perimeter_px": tr["perimeter"],
-            "solidity": tr["solidity"], "length_mm": float(Ls[kid]), "width_mm": float(Ws[kid]),
+            "solidity": tr["solidity"], "length_mm": float(Lt[kid]), "width_mm": float(Wt[kid]),
             "visible_fraction": _visible_fraction(poly, W, H) if tb else 1.0,
-        })
-    truth = pd.DataFrame(rows, columns=_TRUTH_COLUMNS)
+        }
+        if wear is not None:
+            row.update(length0_mm=float(Ls[kid]), width0_mm=float(Ws[kid]),
+                       volume0_mm3=float(wear["volume0"][kid]), volume_mm3=float(vol[kid]),
+                       wear_fraction=float(wear["fraction"][kid]))
+        rows.append(row)
+    truth = pd.DataFrame(rows, columns=_TRUTH_COLUMNS + (_WEAR_COLUMNS if wear is not None else []))
 
     # --- debris ---------------------------------------------------------------
     rdb = rngs["debris"]
@@ -1140,6 +1218,18 @@ def make_photo(*, px_per_mm: float = 14.0, size: tuple[int, int] = (2000, 1500),
     meta["n_border"] = int(truth["touches_border"].sum())
     meta["n_clustered"] = int((truth["cluster_id"] >= 0).sum())
     meta["n_broken"] = int(truth["broken"].sum())
+    if wear is not None:
+        meta["wear"] = {
+            "process": "Firey (1974) Gauss-curvature flow v = c K of the kernel as a body "
+                       "of revolution about its long axis",
+            "volume_definition": "pi * integral |rho| dA over the outline (mean of its two "
+                                 "halves revolved), rho = distance from the kernel's longest "
+                                 "chord before wear",
+            "wear_fraction": [float(v) for v in np.atleast_1d(wear_fraction)],
+            "removed_volume_fraction": wear["removed_fraction"],
+            "volume0_mm3": float(wear["volume0"].sum()),
+            "volume_worn_mm3": float(wear["volume"].sum()),
+        }
 
     # --- image formation ----------------------------------------------------------
     rb = rngs["background"]
@@ -1308,26 +1398,43 @@ def read_truth(image_path) -> tuple[pd.DataFrame, dict]:
 
 SAMPLE_SEED = 20240601
 
+# The shipped experiment: 120 g of brown rice milled 60 s, 8 % of the mass
+# removed (the seed paper's milling degree).  Per kernel the removed volume
+# fraction has a 25 % coefficient of variation (an assumption: kernels
+# spend unequal times in the abrasive zone); the photo's total is the mean.
+SAMPLE_WEAR_FRACTION = (0.08, 0.02)
+# share of broken kernels in the after set of ``after_process="broken"``
+SAMPLE_BROKEN_FRACTION = 0.25
+AFTER_PROCESSES = ("worn", "broken")
 
-def sample_set_specs() -> list[tuple[str, str, dict]]:
+
+def sample_set_specs(after_process: str = "worn") -> list[tuple[str, str, dict]]:
     """(subfolder, file name, make_photo kwargs) of the shipped sample set.
 
-    before: brown rice, length N(6.6, 0.35) mm, width N(2.2, 0.12) mm;
-    after: milled white rice, length N(5.6, 0.35) mm, width N(2.05, 0.12) mm
-    (same spread, peak moved down 1 mm: abrasion, no broadening).  Three
-    photos each, 2400 x 1800 px, 14-18 px/mm, 160-190 kernels, a rotated
-    15 mm paper square, uneven light, vignetting, noise, slight blur, a few
-    touching pairs/triples, a few dust specks, JPEG quality 88."""
+    before: brown rice, length N(6.6, 0.35) mm, width N(2.2, 0.12) mm.
+    after: milled white rice, kernels drawn from the same distribution
+    (seeds of their own), then worn by Firey's Gauss-curvature flow with
+    ``wear_fraction=SAMPLE_WEAR_FRACTION`` (8 % of the volume removed in
+    each photo, N(0.08, 0.02) per kernel).  ``after_process="broken"``
+    (not shipped) also breaks ``SAMPLE_BROKEN_FRACTION`` (25 %) of the worn
+    kernels by a random chord (a random piece kept).  Three photos each,
+    2400 x 1800 px, 14-18 px/mm, 150-170 kernels, a rotated 15 mm paper
+    square, uneven light, vignetting, noise, slight blur, a few touching
+    pairs/triples, a few dust specks, JPEG quality 88."""
+    if after_process not in AFTER_PROCESSES:
+        raise ValueError(f"after_process must be one of {', '.join(AFTER_PROCESSES)}")
     common = dict(size=(2400, 1800), ref_shape="square", ref_mm=15.0,
                   illumination=0.25, vignetting=0.15, noise_sd=2.5, blur_px=0.7,
-                  jpeg_quality=88, cluster_fraction=0.06, n_debris=6, border_kernels=2)
+                  jpeg_quality=88, cluster_fraction=0.06, n_debris=6, border_kernels=2,
+                  length_mm=(6.6, 0.35), width_mm=(2.2, 0.12))
+    after = dict(colour="white", wear_fraction=SAMPLE_WEAR_FRACTION)
+    if after_process == "broken":
+        after["broken_fraction"] = SAMPLE_BROKEN_FRACTION
     shots = [(16.0, 170), (14.0, 160), (18.0, 150)]
     specs = []
-    for sub, colour, L, Wd, off in (("before", "brown", (6.6, 0.35), (2.2, 0.12), 0),
-                                    ("after", "white", (5.6, 0.35), (2.05, 0.12), 100)):
+    for sub, extra, off in (("before", dict(colour="brown"), 0), ("after", after, 100)):
         for k, (ppm, n) in enumerate(shots):
-            kw = dict(common, px_per_mm=ppm, n_kernels=n, colour=colour,
-                      length_mm=L, width_mm=Wd, seed=SAMPLE_SEED + off + k)
+            kw = dict(common, px_per_mm=ppm, n_kernels=n, seed=SAMPLE_SEED + off + k, **extra)
             specs.append((sub, f"{sub}_{k + 1}.jpg", kw))
     return specs
 
@@ -1361,11 +1468,13 @@ def hard_case_specs() -> dict[str, dict]:
     }
 
 
-def make_sample_set(out) -> list[Path]:
-    """Regenerate the shipped sample set under ``out`` (before/, after/)."""
+def make_sample_set(out, after_process: str = "worn") -> list[Path]:
+    """Write the sample set under ``out`` (before/, after/):
+    ``after_process="worn"`` is the shipped set, ``"broken"`` the same with
+    a quarter of the after kernels broken (see :func:`sample_set_specs`)."""
     out = Path(out)
     paths = []
-    for sub, name, kw in sample_set_specs():
+    for sub, name, kw in sample_set_specs(after_process):
         photo = make_photo(**kw)
         paths.append(write_photo(photo, out / sub / name))
     return paths
@@ -1377,6 +1486,9 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("samples", help="regenerate the shipped sample set")
     s.add_argument("--out", default="sample_images")
+    s.add_argument("--after-process", default="worn", choices=AFTER_PROCESSES,
+                   help="worn: the shipped set (kernels worn by 8 %% of their volume); "
+                        "broken: the same, with 25 %% of the after kernels broken")
     p = sub.add_parser("photo", help="make one photo")
     p.add_argument("path")
     p.add_argument("--px-per-mm", type=float, default=14.0)
@@ -1386,6 +1498,8 @@ def main(argv=None) -> int:
     p.add_argument("--width-mm", type=float, nargs=2, default=(2.2, 0.12))
     p.add_argument("--colour", default="brown", choices=["brown", "white"])
     p.add_argument("--broken-fraction", type=float, default=0.0)
+    p.add_argument("--wear-fraction", type=float, nargs=2, default=None, metavar=("MEAN", "SD"),
+                   help="wear the kernels by this volume fraction (Firey's flow)")
     p.add_argument("--cluster-fraction", type=float, default=0.0)
     p.add_argument("--ref-shape", default="square", choices=["square", "strip", "disc", "none"])
     p.add_argument("--ref-mm", type=float, default=15.0)
@@ -1408,7 +1522,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
     if a.cmd == "samples":
-        for path in make_sample_set(a.out):
+        for path in make_sample_set(a.out, a.after_process):
             print(path)
         return 0
     photo = make_photo(px_per_mm=a.px_per_mm, size=tuple(a.size), n_kernels=a.n_kernels,
@@ -1422,6 +1536,7 @@ def main(argv=None) -> int:
                        distractors=a.distractors, broken_keep=a.broken_keep,
                        max_cluster_size=a.max_cluster_size, strip_width_mm=a.strip_width_mm,
                        background=a.background, shadow=a.shadow, shading=a.shading,
+                       wear_fraction=None if a.wear_fraction is None else tuple(a.wear_fraction),
                        seed=a.seed)
     print(write_photo(photo, a.path, exif_orientation=a.exif_orientation,
                       polygons=a.polygons))

@@ -459,8 +459,11 @@ def test_sample_set_spec_and_committed_truth():
         assert 14 <= kw["px_per_mm"] <= 20 and 150 <= kw["n_kernels"] <= 200
     before = [kw for sub, _, kw in specs if sub == "before"]
     after = [kw for sub, _, kw in specs if sub == "after"]
-    assert before[0]["length_mm"][0] - after[0]["length_mm"][0] == pytest.approx(1.0)
-    assert before[0]["length_mm"][1] == after[0]["length_mm"][1]
+    # after: drawn from the same sizes as before, then worn by 8 % of the volume
+    for b, a in zip(before, after):
+        assert (a["length_mm"], a["width_mm"]) == (b["length_mm"], b["width_mm"])
+        assert a["wear_fraction"] == (0.08, 0.02) and "wear_fraction" not in b
+        assert a["seed"] != b["seed"]
     folder = ROOT / "sample_images"
     committed = sorted(folder.glob("*/*.truth.csv"))
     if not committed:
@@ -474,6 +477,12 @@ def test_sample_set_spec_and_committed_truth():
     got = pd.read_csv((folder / sub / name).with_suffix(".truth.csv"))
     assert np.allclose(got.major_mm, ph.truth.major_mm, rtol=1e-5)
     assert np.allclose(got.x_px, ph.truth.x_px, atol=1e-4)
+    # each committed after photo's kernels lost 8 % of their volume together
+    for f in sorted((folder / "after").glob("*.truth.csv")):
+        t = pd.read_csv(f)
+        removed = (t.volume0_mm3 - t.volume_mm3).sum() / t.volume0_mm3.sum()
+        assert removed == pytest.approx(0.08, rel=1e-5)
+        assert (t.length_mm < t.length0_mm).all() and not t.broken.any()
 
 
 def test_command_line_photo(tmp_path, capsys):
@@ -498,3 +507,17 @@ def test_hard_case_specs_build():
         ph = s.make_photo(**kw)
         assert len(ph.truth) == kw["n_kernels"]
         assert ph.image.shape == (kw["size"][1], kw["size"][0], 3)
+
+
+@pytest.mark.slow
+def test_committed_after_set_is_what_the_generator_makes():
+    folder = ROOT / "sample_images"
+    sub, name, kw = [x for x in s.sample_set_specs() if x[0] == "after"][0]
+    path = (folder / sub / name).with_suffix(".truth.csv")
+    if not path.exists():
+        pytest.skip("sample_images not generated")
+    ph = s.make_photo(**kw)
+    got = pd.read_csv(path)
+    assert list(got.columns) == list(ph.truth.columns)
+    for col in ("major_mm", "length_mm", "volume0_mm3", "volume_mm3", "wear_fraction"):
+        assert np.allclose(got[col], ph.truth[col], rtol=1e-5, atol=1e-6), col
