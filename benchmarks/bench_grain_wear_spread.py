@@ -16,18 +16,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import pickle
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from ricedem.mill import state as state_file
 from ricedem.stats import circulation as C
 
 
 def chunk_series(run: Path):
     """Per-grain wear per full chunk (m3) and chamber presence, from the observer's saved state."""
-    state = pickle.loads((run / "mill_observer_state.pkl").read_bytes())["stats"]
+    state = state_file.load(run / state_file.STATE_FILE)["stats"]
     summ = json.loads((run / "summary.json").read_text())
     t_from = summ["averaging"]["t_from_s"]
     chunks = [c for c in state["_chunks"] if c["t0"] >= t_from - 1e-12]
@@ -70,8 +70,8 @@ def main(argv=None) -> int:
     ap.add_argument("--milling-s", type=float, default=60.0)
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args(argv)
-    if not (a.run / "mill_observer_state.pkl").is_file():
-        print(f"{a.run}: no mill_observer_state.pkl; pass a finished ricedem mill run folder", file=sys.stderr)
+    if not (a.run / state_file.STATE_FILE).is_file():
+        print(f"{a.run}: no {state_file.STATE_FILE}; pass a finished ricedem mill run folder", file=sys.stderr)
         return 2
     res = table(a.run, a.fit_s, a.milling_s)
     print(f"{res['run']}: {res['n_chunks']} chunks of {res['chunk_s'] * 1e3:.3g} ms; model fitted on the first "

@@ -36,18 +36,16 @@ PRESETS = ["warm-fast", "quick", "warm", "small-hopper", "fast-dt", "paper"]
 
 def sampling_table(run_dir: Path, n_blocks: int = 10, ks=(1, 2, 4, 8, 16)) -> list[dict]:
     """Abrasion rate and block error from every k-th contact sample of a run."""
-    import pickle
-
     import numpy as np
 
+    from ricedem.mill import state
     from ricedem.stats import block_mean
 
     run_dir = Path(run_dir)
-    state_file = run_dir / "mill_observer_state.pkl"
+    state_file = run_dir / state.STATE_FILE
     if not state_file.exists():
         raise FileNotFoundError(f"{state_file}: not found; run with simulation.checkpoint_every > 0")
-    with open(state_file, "rb") as fh:
-        st = pickle.load(fh)["stats"]
+    st = state.load(state_file)["stats"]
     summ = json.loads((run_dir / "summary.json").read_text())
     t = np.asarray(st["t"])
     i0 = int(np.searchsorted(t, summ["averaging"]["t_from_s"] - 1e-12))

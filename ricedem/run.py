@@ -43,8 +43,12 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
             raise SceneError(f"--resume: no {CHECKPOINT} in {out}")
         try:
             sim.load_checkpoint(ck)
-        except (KeyError, ValueError) as exc:
-            raise SceneError(f"--resume: {ck} does not match this scene ({exc})") from None
+        except KeyError as exc:
+            raise SceneError(f"--resume: {ck} does not match this scene (no {exc})") from None
+        except ValueError as exc:
+            msg = str(exc)
+            raise SceneError(msg if msg.startswith(str(ck)) else f"--resume: {ck} does not match this scene "
+                             f"({msg})") from None
         if len(sim.bpos) != sim.B:
             raise SceneError(f"--resume: {ck} holds a different number of bodies")
         print(f"resumed from {ck} at t = {sim.t:.6g} s (step {sim.step_count})", file=sys.stderr)
@@ -52,7 +56,10 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
     sample_every = 10
     for o in d["observers"]:
         fac = _load_callable(o["factory"], f"{scene.fname}: observers")
-        observers.append(fac(sim, scene, o["params"], out))
+        try:
+            observers.append(fac(sim, scene, o["params"], out))
+        except ValueError as exc:       # a refused parameter or saved state: the message names it
+            raise SceneError(str(exc)) from None
         sample_every = o["sample_every"]
     writer = VtkWriter(out) if vtk > 0 else None
     if writer is not None:

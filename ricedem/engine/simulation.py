@@ -1170,8 +1170,15 @@ class Simulation:
         os.replace(tmp, path)
 
     def load_checkpoint(self, path):
-        with np.load(path) as z:
-            self.restore({k: z[k] for k in z.files})
+        """Restore from ``save_checkpoint``'s file; an unreadable file raises ValueError naming it."""
+        import zipfile
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                d = {k: z[k] for k in z.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise ValueError(f"{path}: not a readable checkpoint (truncated, edited or not an .npz: "
+                             f"{str(exc).splitlines()[0]}); rerun without --resume") from None
+        self.restore(d)
 
     def summary(self):
         from importlib.metadata import PackageNotFoundError, version

@@ -23,8 +23,6 @@ generated in the hopper with the shaft at rest, the shaft starting at
 """
 from __future__ import annotations
 
-import json
-import pickle
 import warnings
 from pathlib import Path
 
@@ -34,10 +32,11 @@ from ricedem.stats import ContactStatistics, Regions, circulation, detect_steady
 from ricedem.stats.profile import slot_layout, slot_work
 
 from .dimensions import MillDimensions
+from . import state as state_file
 from .output import mill_summary, write_all
 
 BUILDER = "ricedem.mill.geometry:build_part"
-STATE_FILE = "mill_observer_state.pkl"
+STATE_FILE = state_file.STATE_FILE
 
 DEFAULTS = {
     "archard_k": 0.04, "hardness": 50.0e6, "region_height": 0.010, "n_regions": 8,
@@ -390,24 +389,23 @@ class MillObserver:
 
     # ----------------------------------------------------------- checkpoints
     def save_state(self, sim, path=None) -> Path:
-        path = Path(path or self.out / STATE_FILE)
-        state = {"t": float(sim.t), "step": int(sim.step_count), "stats": self.stats.state_dict(),
-                 "timeseries": self.timeseries, "next_ts": self._next_ts, "profile_exact": self.profile_exact}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        with open(tmp, "wb") as fh:
-            pickle.dump(state, fh)
-        tmp.replace(path)
-        return path
+        """The observer's state beside the engine's checkpoint, as data only (ricedem/mill/state.py)."""
+        return state_file.save(path or self.out / STATE_FILE, t=float(sim.t), step=int(sim.step_count),
+                               stats=self.stats.state_dict(), timeseries=self.timeseries,
+                               next_ts=self._next_ts, profile_exact=self.profile_exact)
 
     def load_state(self, sim, path=None) -> bool:
         """Continue from a saved state taken at or before the simulation's
         current time; samples after ``sim.t`` are dropped.  False if none."""
         path = Path(path or self.out / STATE_FILE)
+        legacy = path.with_name(state_file.LEGACY_FILE)
         if not path.exists():
+            if legacy.exists():
+                raise state_file.StateFileError(
+                    f"{legacy}: a pickled observer state is not loaded (reading a pickle can run code); "
+                    "rerun the simulation without --resume")
             return False
-        with open(path, "rb") as fh:
-            state = pickle.load(fh)
+        state = state_file.load(path)
         if state["t"] > float(sim.t) + 1e-12:
             warnings.warn(f"{path}: saved at t = {state['t']} s, after the checkpoint (t = {sim.t} s); "
                           "starting the statistics afresh")
@@ -434,12 +432,3 @@ def make_observer(sim, scene, params, out_dir, sample_every: int | None = None):
     if obs.ck_steps and hasattr(sim, "add_callback"):
         sim.add_callback(obs._checkpoint_callback, every=obs.ck_steps)
     return obs
-
-
-def merge_into_summary(out_dir, extra: dict) -> None:
-    """Add the mill's fields to an existing summary.json (for CLIs that
-    write it before the observers finish)."""
-    p = Path(out_dir) / "summary.json"
-    d = json.loads(p.read_text()) if p.exists() else {}
-    d.update(extra)
-    p.write_text(json.dumps(d, indent=2))

@@ -115,3 +115,49 @@ def test_smoke_wear_profile_and_convergence(smoke):
         assert fh.readline().strip() == "window_s,cv_measured,zero_share_measured,cv_model"
     circ = summ["grain_wear_circulation"]
     assert circ["n_grains"] == 100 and 0 < circ["chamber_fraction"] < 1
+
+
+def test_resume_refuses_a_planted_pickle_and_damaged_state(tmp_path):
+    """A shared run folder must not run code: a pickle that would create a file when loaded is
+    refused in one line without being loaded; truncated state files are refused naming the file."""
+    import pickle
+
+    from ricedem.scene import SceneError
+    out = tmp_path / "run"
+    _run(out, 0.03, ck=0.015)
+    canary = tmp_path / "pwned"
+
+    class Evil:
+        def __reduce__(self):
+            return (open, (str(canary), "w"))
+
+    (out / "mill_observer_state.npz").unlink()
+    (out / "mill_observer_state.pkl").write_bytes(pickle.dumps({"stats": Evil()}))
+    with pytest.raises(SceneError, match=r"mill_observer_state.pkl: a pickled observer state is not loaded"):
+        _run(out, 0.06, resume=True, ck=0.015)
+    assert not canary.exists()
+    # a truncated observer state and a truncated checkpoint: one line naming the file
+    _run(out, 0.03, ck=0.015)
+    st = out / "mill_observer_state.npz"
+    st.write_bytes(st.read_bytes()[:200])
+    with pytest.raises(SceneError, match=r"mill_observer_state.npz: not a readable mill observer state"):
+        _run(out, 0.06, resume=True, ck=0.015)
+    ck = out / "checkpoint.npz"
+    ck.write_bytes(ck.read_bytes()[:300])
+    with pytest.raises(SceneError, match=r"checkpoint.npz: not a readable checkpoint \(truncated"):
+        _run(out, 0.06, resume=True, ck=0.015)
+
+
+def test_observer_state_check_catches_an_edit(tmp_path):
+    import numpy as np
+
+    from ricedem.mill import state
+    out = tmp_path / "run"
+    _run(out, 0.03, ck=0.015)
+    p = out / state.STATE_FILE
+    with np.load(p, allow_pickle=False) as z:
+        d = {k: z[k] for k in z.files}
+    d["t"] = d["t"] + 1.0
+    np.savez(p, **d)
+    with pytest.raises(state.StateFileError, match="contents do not match their check"):
+        state.load(p)
