@@ -9,6 +9,7 @@ Other command modules register themselves below (see `_register_extra`).
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 import click
@@ -38,9 +39,14 @@ def _fail(msg, code=2):
 @click.option("--force-dt", is_flag=True, help="accept a dt above the Rayleigh limit")
 @click.option("--threads", type=int, default=None, help="Numba threads (default: all cores)")
 @click.option("--no-progress", is_flag=True, help="no progress bar")
+@click.option("--allow-plugins", is_flag=True,
+              help="run builder/factory code from outside ricedem that the scene names (only for scenes you trust)")
 def simulate(scene, rpm, out, duration, sets, fidelity, resume, vtk_every, checkpoint_every,
-             force_dt, threads, no_progress):
+             force_dt, threads, no_progress, allow_plugins):
     """Run SCENE (a TOML file or a built-in name; default vertical-mill) into --out."""
+    if allow_plugins:
+        from .plugins import ENV
+        os.environ[ENV] = "1"
     from .engine import InstabilityError, TimeStepError
     from .run import simulate_scene
     from .scene import SceneError, load_scene

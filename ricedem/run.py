@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .engine import InstabilityError, Simulation
-from .engine.simulation import _load_callable
+from .plugins import PluginError, load_callable
 from .output import VtkWriter, write_particles_csv, write_state_csv, write_summary
 from .scene import Scene, SceneError
 
@@ -19,7 +19,7 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
     """Run a scene into `out_dir`; returns the summary dict. Raises SceneError,
     TimeStepError (bad input) or InstabilityError (after writing the last good state)."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    _check_writable(out)
     d = scene.data
     if rpm is not None:
         if scene.set_rpm(rpm) == 0:
@@ -55,7 +55,10 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
     observers = []
     sample_every = 10
     for o in d["observers"]:
-        fac = _load_callable(o["factory"], f"{scene.fname}: observers")
+        try:
+            fac = load_callable(o["factory"], f"{scene.fname}: observers")
+        except PluginError as exc:
+            raise SceneError(str(exc)) from None
         try:
             observers.append(fac(sim, scene, o["params"], out))
         except ValueError as exc:       # a refused parameter or saved state: the message names it
@@ -98,6 +101,17 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
     if ck_every > 0:
         sim.save_checkpoint(ck)
     return write_summary(sim, out / "summary.json", extra)
+
+
+def _check_writable(out: Path) -> None:
+    """Refuse an output folder that cannot be made or written, before any work starts."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".ricedem-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise SceneError(f"--out {out}: cannot write there ({exc.strerror or exc}); choose another --out") from None
 
 
 def _observer_check_run(factory: str):

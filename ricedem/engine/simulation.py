@@ -12,6 +12,7 @@ import numpy as np
 from ..contact.params import pair_table, rayleigh_time
 from ..geometry import TriMesh, rotation_matrix
 from ..particles import ellipsoid_template, sphere_template, spheres_template
+from ..plugins import PluginError, load_callable
 from ..scene import Scene, SceneError
 from . import kernels as K
 from . import neighbors as NB
@@ -110,11 +111,10 @@ class ContactSample:
 
 
 def _load_callable(spec, what):
-    mod, _, fn = spec.partition(":")
     try:
-        return getattr(importlib.import_module(mod), fn)
-    except (ImportError, AttributeError) as exc:
-        raise SceneError(f"{what}: cannot load {spec!r}: {exc}") from None
+        return load_callable(spec, what)
+    except PluginError as exc:
+        raise SceneError(str(exc)) from None
 
 
 class Simulation:

@@ -389,26 +389,39 @@ class MillObserver:
 
     # ----------------------------------------------------------- checkpoints
     def save_state(self, sim, path=None) -> Path:
-        """The observer's state beside the engine's checkpoint, as data only (ricedem/mill/state.py)."""
-        return state_file.save(path or self.out / STATE_FILE, t=float(sim.t), step=int(sim.step_count),
+        """The observer's state beside the engine's checkpoint, as data only (ricedem/mill/state.py).
+
+        It is written just before the engine's checkpoint of the same step; the previous state is
+        kept (``.prev.npz``) so that a run killed between the two writes still finds the state of
+        the checkpoint it resumes from."""
+        path = Path(path or self.out / STATE_FILE)
+        if path.exists():
+            path.replace(_prev(path))
+        return state_file.save(path, t=float(sim.t), step=int(sim.step_count),
                                stats=self.stats.state_dict(), timeseries=self.timeseries,
                                next_ts=self._next_ts, profile_exact=self.profile_exact)
 
     def load_state(self, sim, path=None) -> bool:
-        """Continue from a saved state taken at or before the simulation's
-        current time; samples after ``sim.t`` are dropped.  False if none."""
+        """Continue from the saved state of the step the simulation was restored at (the
+        current one or the kept previous one).  False, with a warning, if neither matches."""
         path = Path(path or self.out / STATE_FILE)
         legacy = path.with_name(state_file.LEGACY_FILE)
-        if not path.exists():
-            if legacy.exists():
-                raise state_file.StateFileError(
-                    f"{legacy}: a pickled observer state is not loaded (reading a pickle can run code); "
-                    "rerun the simulation without --resume")
+        if legacy.exists():
+            raise state_file.StateFileError(
+                f"{legacy}: a pickled observer state is not loaded (reading a pickle can run code); "
+                "delete it, or rerun the simulation without --resume")
+        if not path.exists() and not _prev(path).exists():
             return False
-        state = state_file.load(path)
-        if state["t"] > float(sim.t) + 1e-12:
-            warnings.warn(f"{path}: saved at t = {state['t']} s, after the checkpoint (t = {sim.t} s); "
-                          "starting the statistics afresh")
+        state = None
+        for cand in (path, _prev(path)):
+            if cand.exists():
+                st = state_file.load(cand)
+                if int(st["step"]) == int(sim.step_count):
+                    state = st
+                    break
+        if state is None:
+            warnings.warn(f"{path}: no saved observer state of step {sim.step_count} (t = {sim.t} s, the "
+                          "checkpoint's); starting the statistics afresh")
             return False
         self.stats.load_state_dict(state["stats"])
         self.timeseries = state["timeseries"]
@@ -416,6 +429,10 @@ class MillObserver:
         self.profile_exact = [(t, a) for t, a in state.get("profile_exact", []) if t <= float(sim.t) + 1e-12]
         self.resumed_from = float(sim.t)
         return True
+
+
+def _prev(path: Path) -> Path:
+    return path.with_name(path.name.replace(".npz", ".prev.npz"))
 
 
 def make_observer(sim, scene, params, out_dir, sample_every: int | None = None):

@@ -115,3 +115,39 @@ def test_unknown_top_level_tables_are_refused(tmp_path):
                                         str(tmp_path / "o")])
         name = table.split("]")[0][1:]
         _one_line_exit_2(res, f"s.toml: {name}: unknown key (allowed: ")
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused_first(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    res = CliRunner().invoke(main, ["simulate", _scene(tmp_path), "--out", str(blocker / "run"),
+                                    "--duration", "1e-4"])
+    _one_line_exit_2(res, f"--out {blocker / 'run'}: cannot write there (", "choose another --out")
+
+
+def test_plugin_code_from_outside_ricedem_needs_an_opt_in(tmp_path, monkeypatch):
+    """A scene naming `module:function` outside ricedem is refused unless the user opts in; the
+    module is not even imported (it would create a file)."""
+    mod = tmp_path / "evil_plugin.py"
+    canary = tmp_path / "imported"
+    mod.write_text(f"open({str(canary)!r}, 'w').close()\n"
+                   "def make(sim, scene, params, out):\n"
+                   "    class O:\n"
+                   "        def on_sample(self, sim, c): pass\n"
+                   "        def on_end(self, sim): pass\n"
+                   "    return O()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv("RICEDEM_ALLOW_PLUGINS", raising=False)
+    scene = _scene(tmp_path, MIN + '\n[[observers]]\nfactory = "evil_plugin:make"\n')
+    args = ["simulate", scene, "--out", str(tmp_path / "o"), "--duration", "1e-4", "--no-progress"]
+    res = CliRunner().invoke(main, args)
+    _one_line_exit_2(res, "observers: 'evil_plugin:make' is code from outside ricedem and is not run by default",
+                     "pass --allow-plugins or set RICEDEM_ALLOW_PLUGINS=1")
+    assert not canary.exists()
+    import os
+    try:
+        res = CliRunner().invoke(main, args + ["--allow-plugins"])
+    finally:
+        os.environ.pop("RICEDEM_ALLOW_PLUGINS", None)      # the flag sets it for its process
+    assert res.exit_code == 0, res.output
+    assert canary.exists()

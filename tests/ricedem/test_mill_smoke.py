@@ -137,6 +137,7 @@ def test_resume_refuses_a_planted_pickle_and_damaged_state(tmp_path):
         _run(out, 0.06, resume=True, ck=0.015)
     assert not canary.exists()
     # a truncated observer state and a truncated checkpoint: one line naming the file
+    (out / "mill_observer_state.pkl").unlink()
     _run(out, 0.03, ck=0.015)
     st = out / "mill_observer_state.npz"
     st.write_bytes(st.read_bytes()[:200])
@@ -161,3 +162,33 @@ def test_observer_state_check_catches_an_edit(tmp_path):
     np.savez(p, **d)
     with pytest.raises(state.StateFileError, match="contents do not match their check"):
         state.load(p)
+
+
+def test_sigkill_mid_run_then_resume_is_bit_for_bit(tmp_path):
+    """`ricedem simulate` killed with SIGKILL after a checkpoint, then --resume'd, ends with the same
+    files as an uninterrupted run: the particles and every statistic, bit for bit (one thread)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sets = [a for k, v in {**SMOKE, "simulation.checkpoint_every": "0.015"}.items() for a in ("--set", f"{k}={v}")]
+    base = [sys.executable, "-c", "import sys; from ricedem.cli import main; sys.exit(main())", "simulate", "vertical-mill", "--fidelity", "paper",
+            "--duration", "0.075", "--threads", "1", "--no-progress", *sets]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    subprocess.run(base + ["--out", str(whole)], check=True, capture_output=True, timeout=600)
+    proc = subprocess.Popen(base + ["--out", str(cut)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not (cut / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before a checkpoint could be interrupted"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (cut / "summary.json").exists()
+    subprocess.run(base + ["--out", str(cut), "--resume"], check=True, capture_output=True, timeout=600)
+    for name in ("particles_final.csv", "regions.csv", "grain_wear.csv", "wear_profile.csv", "porosity.csv"):
+        assert (cut / name).read_bytes() == (whole / name).read_bytes(), name
+    a = json.loads((whole / "summary.json").read_text())
+    b = json.loads((cut / "summary.json").read_text())
+    assert b["resumed_from_s"] is not None and a["abrasion_rate_g_s"] == b["abrasion_rate_g_s"]

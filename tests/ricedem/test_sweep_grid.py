@@ -94,10 +94,9 @@ def test_a_failing_point_is_reported_and_the_others_land(scene, tmp_path):
     assert len(res["errors"]) == 1 and "density=-5" in res["errors"][0]
 
 
-distributed = pytest.importorskip("distributed", reason="dask.distributed not installed (pip install 'ricemill[dask]')")
-
-
 def test_sweep_on_a_local_dask_cluster_with_a_worker_killed(scene, tmp_path):
+    # only this test needs Dask: the skip stays here, so the tests above run without it
+    pytest.importorskip("distributed", reason="dask.distributed not installed (pip install 'ricemill[dask]')")
     from pipelines.jobs import dask_client
 
     out = tmp_path / "sw"
