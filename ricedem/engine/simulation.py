@@ -1153,7 +1153,7 @@ class Simulation:
         if cb is not None and not (cb.ndim == 1 and len(cb) >= 2 and cb[0] == 0 and cb[-1] == self.S
                                    and np.all(np.diff(cb) >= 0)):
             raise ValueError("state's pair-kernel chunks (cbound) do not match the scene")
-        self._plan_scatter(cb)          # states saved before session 4 have none: cut afresh
+        self._plan_scatter(cb)          # a state saved without chunk bounds: cut afresh
         self._alloc_wall_out(len(self.wc_wall))
         self.povl[:] = povl
         self.wact[:] = wact

@@ -296,8 +296,8 @@ def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
     if meta.get("steps") and steps < int(meta["steps"]):
         summary["status"] = "incomplete"
         warnings.warn(f"{run_dir}: the dumps end at step {steps} of {meta['steps']} (run cut short?)")
-    from .export import _json_default
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    from .export import json_default
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=json_default))
     return summary
 
 

@@ -650,7 +650,7 @@ def export_scene(scene, out_dir, rolling: str = "cdt", rpm: float | None = None,
         "dumps": {"pair": "dump.pair", "wall": "dump.wall" if mesh_order else None, "atoms": "dump.atoms"},
         "statistics": stats, "notes": notes,
     }
-    (out / META_FILE).write_text(json.dumps(meta, indent=2, default=_json_default))
+    (out / META_FILE).write_text(json.dumps(meta, indent=2, default=json_default))
     (out / "README.md").write_text(_readme(scene, meta))
     return meta
 
@@ -672,7 +672,7 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c == "_" else "_" for c in name)
 
 
-def _json_default(x):
+def json_default(x):
     if isinstance(x, np.integer):
         return int(x)
     if isinstance(x, np.floating):
