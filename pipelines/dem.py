@@ -44,6 +44,7 @@ OPTIONAL_FILES = {
     "wear_profile.csv": ("slot", "segment_lo_rel", "segment_hi_rel", "pp_m3_s", "pr_m3_s", "ps_m3_s",
                          "total_m3_s"),
     "grain_wear_convergence.csv": ("window_s", "cv_measured", "cv_model"),
+    "screen_pressure.csv": ("face", "strip", "z_lo_m", "z_hi_m", "area_m2", "mean_normal_force_N", "pressure_Pa"),
 }
 # what a preset's numbers are for, for run folders whose summary.json has no `fidelity_purpose`
 KNOWN_PURPOSES = {"paper": "reference", "warm": "numbers", "warm-fast": "numbers", "fast-dt": "numbers",
@@ -364,7 +365,8 @@ def load_run(path: Path) -> DemRun:
             err = pd.read_csv(path / "regions_err.csv")
         except Exception:
             err = None
-    opt = {k: pd.read_csv(path / k) if (path / k).is_file() else None for k in OPTIONAL_FILES}
+    opt = {k: pd.read_csv(path / k) if (path / k).is_file() else None for k in OPTIONAL_FILES
+           if k != "screen_pressure.csv"}
     return DemRun(path, s, t["regions.csv"], t["porosity.csv"], t["timeseries.csv"], t["velocity_pdf.csv"],
                   t["grain_wear.csv"], err, opt["wear_profile.csv"], opt["grain_wear_convergence.csv"])
 

@@ -153,6 +153,20 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
                 "Normal force and sliding distance per particle-screen contact, per region.")
         add_fig("fig13_contacts", F.contact_numbers(runs), "Fig. 13 contact numbers",
                 "Time-averaged contact numbers per region for PP, PS and PR contacts.")
+        near = ds.nearest(exp.rpm)
+        png = near.path / "screen_pressure.png"
+        sp = near.summary.get("screen_pressure") or {}
+        if png.is_file() and sp:
+            data = png.read_bytes()
+            (figdir / "fig12_screen_pressure.png").write_bytes(data)
+            written.append(figdir / "fig12_screen_pressure.png")
+            cof, lou = sp.get("corner_over_mid_face"), sp.get("lower_over_upper_half")
+            parts.append(figure(data, "Fig. 12 screen pressure", (
+                f"Particle-screen normal force per unit area on the unrolled screen at {near.rpm:g} rpm "
+                f"(the seed's Fig. 12 pressure paper): corner strips / mid-face "
+                f"{'n/a' if cof is None else f'{cof:.3g}'}, lower / upper half "
+                f"{'n/a' if lou is None else f'{lou:.3g}'}; total {sp['total_normal_force_N']:.4g} N "
+                f"(regions.csv: {sp.get('regions_total_normal_force_N', float('nan')):.4g} N).")))
         add_fig("fig03_timeseries", F.timeseries(runs), "Fig. 3 mean speed over time",
                 "Mean particle speed over time; statistics are averaged after the dotted line.")
         fit = ds.fit()

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ricedem.stats import ContactStatistics, Regions, circulation, detect_steady_state, wall_types
+from ricedem.stats.pressure import ScreenMap
 from ricedem.stats.profile import slot_layout, slot_work
 
 from .dimensions import MillDimensions
@@ -42,12 +43,13 @@ DEFAULTS = {
     "archard_k": 0.04, "hardness": 50.0e6, "region_height": 0.010, "n_regions": 8,
     "steady_window": 0.25, "steady_rel_tol": 0.05, "n_blocks": 10, "breakage_speed": 10.0,
     "timeseries_every": 0.005, "pdf_v_max": 12.0, "pdf_bins": 1200, "wear_profile": False,
+    "screen_map": False, "screen_strips_per_face": 6, "screen_bands": 16,
 }
 
 
 _POSITIVE = ("archard_k", "hardness", "region_height", "steady_window", "steady_rel_tol", "breakage_speed",
              "timeseries_every", "pdf_v_max")
-_COUNTS = ("n_regions", "n_blocks", "pdf_bins")
+_COUNTS = ("n_regions", "n_blocks", "pdf_bins", "screen_strips_per_face", "screen_bands")
 
 
 def check_params(params: dict | None, scene_data: dict) -> list[tuple[str, str]]:
@@ -66,7 +68,7 @@ def check_params(params: dict | None, scene_data: dict) -> list[tuple[str, str]]
     for k, v in params.items():
         if k not in DEFAULTS:
             continue
-        if k == "wear_profile":
+        if k in ("wear_profile", "screen_map"):
             if not isinstance(v, bool):
                 out.append((k, f"must be true or false, got {v!r}"))
             continue
@@ -168,7 +170,10 @@ class MillObserver:
             self.regions, parts, n_bodies, sim.dt, region_volume=vols,
             particle_volume=self.particle_volume, k=float(p["archard_k"]), h=float(p["hardness"]),
             rho=self._grain_density(sim, scene_data), pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]),
-            n_slots=self.layout.n if self.layout is not None else 0)
+            n_slots=self.layout.n if self.layout is not None else 0,
+            screen_map=(ScreenMap(d.screen_sides, d.screen_apothem, d.screen_rotation, d.rib_z0, d.screen_top,
+                                  int(p["screen_strips_per_face"]), int(p["screen_bands"]))
+                        if p["screen_map"] else None))
         self.grain_mass = self.particle_volume * self.stats.rho
         self.stats.pdf.threshold = float(p["breakage_speed"])
         rmin = getattr(sim, "rmin", None)
@@ -322,10 +327,17 @@ class MillObserver:
             extra["grain_wear_circulation"] = conv[0]
         if profile is not None:
             extra["wear_profile"] = profile["summary"]
+        screen = None
+        if "screen_force_N" in res:
+            sm = self.stats.screen_map
+            screen = sm.table(res["screen_force_N"])
+            extra["screen_pressure"] = sm.summary(res["screen_force_N"])
+            cn, fn = res["contact_number"][:, 2], res["mean_normal_force_N"][:, 2]
+            extra["screen_pressure"]["regions_total_normal_force_N"] = float(np.nansum(cn * fn))
         summary = mill_summary(res, steady, extra)
         write_all(self.out, res, self.timeseries, summary,
                   convergence=conv[1] if conv is not None else None,
-                  profile=profile["rows"] if profile is not None else None)
+                  profile=profile["rows"] if profile is not None else None, screen=screen)
         self.result = res
         self.summary_extra = summary
         return summary

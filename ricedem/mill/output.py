@@ -77,6 +77,19 @@ PROFILE_COLUMNS = ["slot", "axial_m", "axial_rel", "sphere_radius_m", "segment_l
                    "exact_whole_mill_other_m3_s"]
 
 
+SCREEN_COLUMNS = ["face", "strip", "corner_strip", "angle_deg", "u_lo_m", "u_hi_m", "z_lo_m", "z_hi_m", "area_m2",
+                  "mean_normal_force_N", "pressure_Pa"]
+
+
+def write_screen_pressure(out: Path, rows: list[dict]) -> None:
+    """screen_pressure.csv (the seed's Fig. 12) and its picture screen_pressure.png."""
+    _write(out / "screen_pressure.csv", SCREEN_COLUMNS,
+           [[(str(r[k]).lower() if k == "corner_strip" else r[k] if k in ("face", "strip") else _fmt(r[k]))
+             for k in SCREEN_COLUMNS] for r in rows])
+    from .plots import screen_pressure_png
+    screen_pressure_png(rows, out / "screen_pressure.png")
+
+
 def write_convergence(out: Path, rows: list[dict]) -> None:
     """grain_wear_convergence.csv: the per-grain wear's spread against the window length."""
     _write(out / "grain_wear_convergence.csv", CONVERGENCE_COLUMNS,
@@ -137,7 +150,8 @@ def _jsonable(x):
 
 
 def write_all(out: Path, res: dict, timeseries: list[dict], summary: dict, *,
-              convergence: list[dict] | None = None, profile: list[dict] | None = None) -> None:
+              convergence: list[dict] | None = None, profile: list[dict] | None = None,
+              screen: list[dict] | None = None) -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_regions(out, res)
@@ -150,4 +164,6 @@ def write_all(out: Path, res: dict, timeseries: list[dict], summary: dict, *,
         write_convergence(out, convergence)
     if profile:
         write_profile(out, profile)
+    if screen:
+        write_screen_pressure(out, screen)
     (out / "mill_summary.json").write_text(json.dumps(summary, indent=2))

@@ -25,7 +25,7 @@ STATE_FILE = "mill_observer_state.npz"
 LEGACY_FILE = "mill_observer_state.pkl"
 VERSION = 1
 _SAMPLE_KEYS = ("count", "fn", "ds", "wear", "wear_all", "grains_in")
-_CHUNK_ARRAYS = ("grain", "presence", "profile", "pdf_counts")
+_CHUNK_ARRAYS = ("grain", "presence", "profile", "pdf_counts", "screen")
 _CHUNK_SCALARS = ("first", "t0", "n", "pdf_n", "pdf_above", "pdf_overflow")
 
 

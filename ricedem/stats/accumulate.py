@@ -30,7 +30,7 @@ import numpy as np
 
 from .archard import H_RICE, K_RICE, RHO_RICE, archard_volume
 from .blocks import block_mean, block_ratio
-from .contacts import N_TYPES, OTHER, PP, TYPE_NAMES, classify, wall_types
+from .contacts import N_TYPES, OTHER, PP, PS, TYPE_NAMES, classify, wall_types
 from .porosity import porosity
 from .regions import Regions
 from .velocity import VelocityHistogram
@@ -60,7 +60,7 @@ class ContactStatistics:
                  region_volume=None, particle_volume=None,
                  k: float = K_RICE, h: float = H_RICE, rho: float = RHO_RICE,
                  pdf_v_max: float = 12.0, pdf_bins: int = 1200, wall_shift: float = 0.3e-3,
-                 n_slots: int = 0):
+                 n_slots: int = 0, screen_map=None):
         if not dt > 0:
             raise ValueError(f"ContactStatistics: dt must be > 0, got {dt}")
         self.regions = regions
@@ -74,6 +74,7 @@ class ContactStatistics:
         self.pdf_v_max, self.pdf_bins = pdf_v_max, pdf_bins
         self.wall_shift = float(wall_shift)
         self.n_slots = int(n_slots)
+        self.screen_map = screen_map            # ricedem.stats.pressure.ScreenMap, or None
         self.t: list[float] = []
         self._count: list[np.ndarray] = []
         self._fn: list[np.ndarray] = []
@@ -93,6 +94,7 @@ class ContactStatistics:
         self._chunk_grain = np.zeros(self.n_grains)
         self._chunk_presence = np.zeros(self.n_grains)
         self._chunk_profile = np.zeros((self.n_slots, N_TYPES))
+        self._chunk_screen = np.zeros(self.screen_map.shape) if self.screen_map is not None else None
         self.pdf = VelocityHistogram(self.pdf_v_max, self.pdf_bins)
         self._chunk_first = len(self.t)
 
@@ -103,6 +105,7 @@ class ContactStatistics:
                                  "n": len(self.t) - self._chunk_first,
                                  "grain": self._chunk_grain, "presence": self._chunk_presence,
                                  "profile": self._chunk_profile, "pdf_counts": self.pdf.counts,
+                                 **({"screen": self._chunk_screen} if self._chunk_screen is not None else {}),
                                  "pdf_n": self.pdf.n, "pdf_above": self.pdf.above,
                                  "pdf_overflow": self.pdf.overflow})
         self._open_chunk()
@@ -171,6 +174,9 @@ class ContactStatistics:
         self._chunk_grain += np.bincount(gi, weights=r, minlength=self.n_grains)
         pp = gj >= 0
         self._chunk_grain += np.bincount(gj[pp], weights=r[pp], minlength=self.n_grains)
+        if self._chunk_screen is not None:
+            ps = in_ch & (ctype == PS)
+            self._chunk_screen += self.screen_map.accumulate(point[ps], fn[ps])
         if self.n_slots and slot_i is not None:
             self._add_profile(ctype[in_ch], r, np.asarray(slot_i)[in_ch],
                               None if slot_j is None else np.asarray(slot_j)[in_ch], pp)
@@ -264,6 +270,9 @@ class ContactStatistics:
             "grain_chunk_volume_m3": self._chunk_series(chunks, "grain", scale=self._sample_interval()),
             "grain_chunk_presence": self._chunk_series(chunks, "presence", scale=None),
         }
+        if self.screen_map is not None:
+            scr = [c["screen"] for c in chunks if "screen" in c]
+            out["screen_force_N"] = (np.sum(scr, axis=0) if scr else np.zeros(self.screen_map.shape)) / ns
         if self.n_slots:
             out["wear_profile_m3_s"] = np.sum([c["profile"] for c in chunks if "profile" in c], axis=0) / ns
         sel = [g for g, tg in zip(self._grains_in, self._grains_t) if tg >= t0]

@@ -192,3 +192,22 @@ def test_sigkill_mid_run_then_resume_is_bit_for_bit(tmp_path):
     a = json.loads((whole / "summary.json").read_text())
     b = json.loads((cut / "summary.json").read_text())
     assert b["resumed_from_s"] is not None and a["abrasion_rate_g_s"] == b["abrasion_rate_g_s"]
+
+
+def test_smoke_screen_pressure_map_integrates_to_the_screen_force(smoke):
+    """screen_pressure.csv: the forces of all bins add up to the particle-screen normal force of
+    regions.csv (contact number x mean normal force, summed over regions) to round-off."""
+    out, summ = smoke
+    with open(out / "screen_pressure.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 8 * 6 * 16
+    force = sum(float(r["mean_normal_force_N"]) for r in rows)
+    with open(out / "regions.csv") as fh:
+        reg = [r for r in csv.DictReader(fh) if r["contact_type"] == "ps" and r["contact_number"]]
+    total = sum(float(r["contact_number"]) * float(r["mean_normal_force_N"]) for r in reg)
+    assert force == pytest.approx(total, rel=1e-9) and force > 0
+    area = sum(float(r["area_m2"]) for r in rows)
+    assert area == pytest.approx(8 * 0.0148 * 0.080, rel=1e-9)            # the whole screen
+    sp = summ["screen_pressure"]
+    assert sp["total_normal_force_N"] == pytest.approx(sp["regions_total_normal_force_N"], rel=1e-9)
+    assert (out / "screen_pressure.png").stat().st_size > 1000

@@ -47,3 +47,24 @@ def test_contact_statistics_profile_charges_each_grain_its_touching_sphere():
     assert prof[1, 2] == pytest.approx(3.0)                                        # ps on slot 1
     assert prof.sum() == pytest.approx(r["total_g_s"] / 1e3)          # pp counted on both grains
     assert r["grain_chunk_presence"].shape[1] == 3
+
+
+def test_screen_map_bins_corners_faces_and_heights():
+    from ricedem.stats.pressure import ScreenMap
+    m = ScreenMap(sides=8, apothem=0.01, rotation=0.0, z0=0.0, z1=0.08, per_face=4, n_z=8)
+    side = m.side
+    # a point on face 0 (normal +x) at the middle of the face and of the height; one near the corner
+    # between face 0 and face 1 (at +45 degrees); one on face 2 (normal +y); one above the screen
+    pts = np.array([[0.01, 0.0, 0.04], [0.01, 0.499 * side, 0.005], [0.0, 0.01, 0.079], [0.01, 0.0, 0.09]])
+    k = m.bins(pts)
+    assert k[3] == -1
+    strip, band = np.divmod(k[:3], m.n_z)
+    assert band.tolist() == [4, 0, 7]
+    assert (strip[0] // 4, strip[1] // 4, strip[2] // 4) == (0, 0, 2)
+    assert strip[1] % 4 == 3                                      # the last strip of face 0: a corner strip
+    f = m.accumulate(pts, [1.0, 2.0, 3.0, 100.0])
+    assert f.sum() == pytest.approx(6.0)                          # the point above the screen is left out
+    rows = m.table(f / 1.0)
+    assert sum(r["area_m2"] for r in rows) == pytest.approx(8 * side * 0.08)
+    s = m.summary(f)
+    assert s["total_normal_force_N"] == pytest.approx(6.0)
