@@ -1,6 +1,7 @@
 """The public entry point: photos on disk -> tables, summary and figures."""
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -17,7 +18,8 @@ from .segment import SegmentOptions
 KERNEL_COLUMNS = ["image", "kernel_id", "x_px", "y_px", "major_mm", "minor_mm", "feret_mm",
                   "min_feret_mm", "area_mm2", "aspect", "solidity", "split", "angle_deg"]
 IMAGE_COLUMNS = ["image", "status", "error", "mm_per_px", "ref_side_px", "n_kernels", "n_edge",
-                 "n_debris", "n_rejected", "seconds"]
+                 "n_debris", "n_rejected", "seconds", "n_ref_candidates", "ref_candidates", "ref_rel_uncertainty",
+                 "overlay"]
 
 
 @dataclass
@@ -42,7 +44,9 @@ def _one(args):
     path, opts, want_outlines = args
     t0 = time.perf_counter()
     row = {"image": str(path), "status": "ok", "error": "", "mm_per_px": np.nan, "ref_side_px": np.nan,
-           "n_kernels": 0, "n_edge": 0, "n_debris": 0, "n_rejected": 0}
+           "n_kernels": 0, "n_edge": 0, "n_debris": 0, "n_rejected": 0, "n_ref_candidates": 0,
+           "ref_candidates": "", "ref_rel_uncertainty": np.nan}
+    up = opts.downscale if opts.downscale and opts.downscale > 1.0 else 1.0
     kernels: list[dict] = []
     extra = None
     try:
@@ -51,19 +55,85 @@ def _one(args):
         row.update(mm_per_px=res.reference.mm_per_px, ref_side_px=res.reference.size_px,
                    n_kernels=len(res.kernels), n_edge=res.n_edge, n_debris=res.n_debris,
                    n_rejected=res.n_rejected)
+        row.update(_reference_fields(res.reference, up))
         for k in res.kernels:
             kernels.append({"image": str(path), **k})
+        if not res.kernels:
+            row.update(status="error", error=no_kernels_message(res.n_edge, res.n_debris, res.n_rejected,
+                                                                opts.segment.min_area_mm2))
         if want_outlines:
-            extra = (res.outlines, res.reference.polygon)
+            extra = (res.outlines, res.reference.polygons)
     except (ImageReadError, AnalysisError) as exc:
         row.update(status="error", error=str(exc))
+        if getattr(exc, "candidates", None):
+            row.update(n_ref_candidates=len(exc.candidates),
+                       ref_candidates=";".join(c.text(up) for c in exc.candidates),
+                       ref_info={"how": "none (candidates disagree)", "candidates": [
+                           _candidate_json(c, up, False) for c in exc.candidates]})
     except Exception as exc:  # a bug must not lose the other photos; report it on the row
         row.update(status="error", error=f"internal error ({type(exc).__name__}: {exc}); please report it")
     row["seconds"] = time.perf_counter() - t0
     return row, kernels, extra
 
 
+def _candidate_json(c, up: float, used: bool) -> dict:
+    return {"size_px": c.size_px * up, "sigma_px": c.sigma_px * up, "x_px": c.x_px * up, "y_px": c.y_px * up,
+            "used": used}
+
+
+def _reference_fields(ref, up: float) -> dict:
+    """The images.csv columns about the reference, and its summary.json entry (``ref_info``)."""
+    if not ref.candidates:
+        return {"ref_info": {"how": ref.how}}
+    best = ref.best_single_rel_uncertainty
+    info = {"how": ref.how, "size_px": ref.size_px * up, "sigma_px": ref.sigma_px * up,
+            "rel_uncertainty": ref.rel_uncertainty, "best_single_rel_uncertainty": best,
+            "uncertainty_ratio": ref.rel_uncertainty / best if best > 0 else None,
+            "candidates": [_candidate_json(c, up, i in ref.used) for i, c in enumerate(ref.candidates)]}
+    return {"n_ref_candidates": len(ref.candidates), "ref_candidates": ";".join(c.text(up) for c in ref.candidates),
+            "ref_rel_uncertainty": ref.rel_uncertainty, "ref_info": info}
+
+
+def no_kernels_message(n_edge: int, n_debris: int, n_rejected: int, min_area_mm2: float) -> str:
+    return (f"no kernels found ({n_edge} object(s) on the border, {n_debris} debris under {min_area_mm2:g} mm^2, "
+            f"{n_rejected} rejected); spread the kernels apart on a darker background, inside the frame")
+
+
+def overlay_names(photos) -> dict[str, str]:
+    """The overlay file name of each photo, unique within the batch.
+
+    ``name.ext`` becomes ``name_ext.jpg`` (so ``a.jpg`` and ``a.png`` give
+    ``a_jpg.jpg`` and ``a_png.jpg``).  Photos from different folders with the
+    same file name are named by their path below the folders' common parent,
+    with ``__`` for each ``/`` (``day1/a.jpg`` -> ``day1__a_jpg.jpg``).  A name
+    still taken gets ``-2``, ``-3`` ... before ``.jpg``.
+    """
+    def base(p: Path) -> str:
+        return (p.stem + "_" + p.suffix[1:] if p.suffix else p.name) + ".jpg"
+
+    photos = [Path(p) for p in photos]
+    count: dict[str, int] = {}
+    for p in photos:
+        count[base(p)] = count.get(base(p), 0) + 1
+    clash = [Path(os.path.abspath(p)) for p in photos if count[base(p)] > 1]
+    root = Path(os.path.commonpath([str(p.parent) for p in clash])) if clash else None
+    out: dict[str, str] = {}
+    used: set[str] = set()
+    for p in photos:
+        name = base(p)
+        if count[name] > 1:
+            rel = Path(os.path.abspath(p)).parent.relative_to(root)
+            name = "__".join([*rel.parts, name])
+        stem, k = name[:-4], 2
+        while name in used:
+            name, k = f"{stem}-{k}.jpg", k + 1
+        used.add(name)
+        out[str(p)] = name
+    return out
+
+
 def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str = "square",
+                   ref_pick: str | None = None,
                    mm_per_px: float | None = None, dpi: float | None = None, metric: str = "major",
                    bin_mm: float = 0.25, jobs: int = 1, overlays: bool = True, progress: bool = False,
                    subpixel: bool = True, split: bool = True, downscale: float = 1.0,
@@ -74,8 +144,10 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     Returns a :class:`MeasureResult` whose ``kernels``, ``images`` and
     ``psd`` tables and ``summary`` dict follow docs/contracts.md.  With ``out_dir``
     the same are written there, plus ``overlays/`` and ``psd.png``.
-    A photo that cannot be measured becomes an error row; it never stops the
-    others.  ``ValueError`` is raised for invalid options.
+    A photo that cannot be measured (unreadable, no reference, references that
+    disagree, no kernel) becomes an error row; it never stops the others.
+    ``ref_pick`` chooses one of several references (``ricepsd.reference.PICKS``).
+    ``ValueError`` is raised for invalid options.
 
     Photos are measured one per job: in this process, on a pool of ``jobs``
     processes, or on Dask (``backend="dask"``, or ``scheduler`` =
@@ -98,7 +170,10 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
         raise ValueError(f"--bin-mm must be positive, got {bin_mm}")
     if ref_shape not in ("square", "strip", "disc"):
         raise ValueError(f"--ref-shape must be square, strip or disc, got {ref_shape!r}")
-    opts = MeasureOptions(ref_shape=ref_shape, ref_mm=ref_mm, mm_per_px=mm_per_px, dpi=dpi,
+    from .reference import PICKS
+    if ref_pick is not None and ref_pick not in PICKS:
+        raise ValueError(f"--ref-pick must be one of {', '.join(PICKS)}, got {ref_pick!r}")
+    opts = MeasureOptions(ref_shape=ref_shape, ref_mm=ref_mm, ref_pick=ref_pick, mm_per_px=mm_per_px, dpi=dpi,
                           subpixel=subpixel, downscale=downscale,
                           segment=replace(SegmentOptions(), split=split, min_area_mm2=min_area_mm2))
     images, problems = collect_images(paths)
@@ -111,7 +186,7 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     kernels: list[dict] = []
     outlines: dict = {}
     want = bool(out_dir) and overlays
-    store = _PartStore(Path(out_dir) / "parts", (opts, want)) if out_dir else None
+    store = _PartStore(Path(out_dir) / "parts", (opts, want), log) if out_dir else None
     results: list = [None] * len(images)
     todo = []
     for n_, p in enumerate(images):
@@ -143,11 +218,14 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
             bar.update()
     if bar:
         bar.close()
+    names = overlay_names(images) if want else {}
     for (row, ks, extra), p in zip(results, images):
+        row = dict(row, overlay="")
         rows.append(row)
         kernels.extend(ks)
         if extra is not None:
             outlines[str(p)] = extra
+            row["overlay"] = names.get(str(p), "")
         if log is not None and row["status"] == "error":
             log(f"{row['image']}: {row['error']}")
     kdf = pd.DataFrame(kernels, columns=KERNEL_COLUMNS)
@@ -162,7 +240,8 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
                "images_ok": int((idf["status"] == "ok").sum()), "images_failed": int((idf["status"] != "ok").sum()),
                "n_edge": int(idf["n_edge"].sum()), "n_debris": int(idf["n_debris"].sum()),
                "n_rejected": int(idf["n_rejected"].sum()), "n_split": int(kdf["split"].sum()) if len(kdf) else 0,
-               "options": {"ref_mm": ref_mm, "ref_shape": ref_shape, "mm_per_px": mm_per_px, "dpi": dpi,
+               "references": [{"image": r["image"], **r["ref_info"]} for r in rows if r.get("ref_info")],
+               "options": {"ref_mm": ref_mm, "ref_shape": ref_shape, "ref_pick": ref_pick, "mm_per_px": mm_per_px, "dpi": dpi,
                            "bin_mm": bin_mm, "subpixel": subpixel, "split": split, "downscale": downscale,
                            "min_area_mm2": min_area_mm2},
                "software": {"ricemill": __version__},
@@ -173,43 +252,154 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
     return result
 
 
+PART_FORMAT = "ricepsd-part"
+PART_VERSION = 1
+_PART_KEYS = {"meta", "outline_xy", "outline_len", "ref_xy", "ref_len", "sha256"}
+
+
+class PartFileError(Exception):
+    """A stored per-photo result that is not a valid ricepsd part file; the message is one line."""
+
+
+def _part_digest(meta: bytes, arrays) -> str:
+    import hashlib
+    h = hashlib.sha256(f"{PART_FORMAT}/{PART_VERSION}".encode())
+    h.update(len(meta).to_bytes(8, "little"))
+    h.update(meta)
+    for a in arrays:
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _plain(o):
+    """JSON for the numpy scalars in a result row."""
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    raise TypeError(f"not storable in a part file: {type(o).__name__}")
+
+
+def encode_part(ident: str, res) -> dict:
+    """A photo's result ``(row, kernels, extra)`` as plain arrays for ``np.savez``.
+
+    ``meta`` is UTF-8 JSON (format, version, identity, the images.csv row,
+    the kernel rows); the outlines are one float64 (n, 2) array with their
+    lengths; ``sha256`` covers all of it.
+    """
+    row, kernels, extra = res
+    polys, refpolys = extra if extra is not None else ([], [])
+    meta = json.dumps({"format": PART_FORMAT, "version": PART_VERSION, "ident": ident, "row": row,
+                       "kernels": kernels, "outlines": extra is not None},
+                      default=_plain, allow_nan=True).encode()
+    xy, lens = _stack(polys)
+    ref, ref_lens = _stack(refpolys)
+    digest = _part_digest(meta, (xy, lens, ref, ref_lens))
+    return {"meta": np.frombuffer(meta, np.uint8), "outline_xy": xy, "outline_len": lens, "ref_xy": ref,
+            "ref_len": ref_lens, "sha256": np.frombuffer(digest.encode(), np.uint8)}
+
+
+def _stack(polys) -> tuple[np.ndarray, np.ndarray]:
+    xy = (np.concatenate([np.asarray(q, np.float64).reshape(-1, 2) for q in polys]) if len(polys)
+          else np.zeros((0, 2), np.float64))
+    return xy, np.array([len(q) for q in polys], np.int64)
+
+
+def _unstack(xy: np.ndarray, lens: np.ndarray) -> list[np.ndarray]:
+    if xy.ndim != 2 or xy.shape[1] != 2 or lens.ndim != 1 or (lens < 0).any() or int(lens.sum()) != len(xy):
+        raise PartFileError("outline arrays do not fit together")
+    return list(np.split(xy, np.cumsum(lens)[:-1])) if len(lens) else []
+
+
+def decode_part(path) -> tuple[str, tuple]:
+    """Read a part file without pickle; ``(ident, (row, kernels, extra))`` or :class:`PartFileError`."""
+    import zipfile
+    try:
+        z = np.load(path, allow_pickle=False)
+        if not hasattr(z, "files"):
+            raise PartFileError("not an npz archive")
+        with z:
+            keys = set(z.files)
+            if keys != _PART_KEYS:
+                raise PartFileError(f"unexpected contents {sorted(keys)}")
+            arr = {k: z[k] for k in _PART_KEYS}
+    except PartFileError:
+        raise
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise PartFileError("holds pickled data, which is never loaded") from None
+        raise PartFileError(f"not a part file ({exc})") from None
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise PartFileError(f"unreadable ({type(exc).__name__}: {exc})") from None
+    want = {"meta": np.uint8, "outline_xy": np.float64, "outline_len": np.int64, "ref_xy": np.float64,
+            "ref_len": np.int64, "sha256": np.uint8}
+    for k, dt in want.items():
+        if arr[k].dtype != dt:
+            raise PartFileError(f"{k} has dtype {arr[k].dtype}, expected {np.dtype(dt)}")
+    meta = arr["meta"].tobytes()
+    xy, lens, ref, ref_lens = arr["outline_xy"], arr["outline_len"], arr["ref_xy"], arr["ref_len"]
+    if arr["sha256"].tobytes().decode("ascii", "replace") != _part_digest(meta, (xy, lens, ref, ref_lens)):
+        raise PartFileError("SHA-256 check failed (edited or damaged)")
+    try:
+        m = json.loads(meta)
+    except ValueError:
+        raise PartFileError("metadata is not JSON") from None
+    if not isinstance(m, dict) or m.get("format") != PART_FORMAT:
+        raise PartFileError("not a ricepsd part file")
+    if m.get("version") != PART_VERSION:
+        raise PartFileError(f"format version {m.get('version')!r}, this ricepsd reads {PART_VERSION}")
+    polys, refpolys = _unstack(xy, lens), _unstack(ref, ref_lens)
+    extra = (polys, refpolys) if m.get("outlines") else None
+    return m["ident"], (m["row"], m["kernels"], extra)
+
+
 class _PartStore:
     """One file per measured photo, written atomically, keyed by the photo and the options.
 
     A stored result is reused only when the photo file (path, size, mtime),
     the measuring options and the ricemill version are all unchanged, so a
-    re-run never mixes results made with other settings.
+    re-run never mixes results made with other settings.  The files hold plain
+    arrays and JSON (:func:`encode_part`), are read with ``allow_pickle=False``
+    and checked against their SHA-256; anything else is ignored with a warning
+    and the photo is measured again.
     """
 
-    def __init__(self, folder: Path, opts):
+    def __init__(self, folder: Path, opts, log=None):
         from . import __version__
         self.folder = folder
         self.tag = repr((opts, __version__))
+        self.log = log
 
     def _key(self, photo: Path) -> tuple[Path, str]:
         import hashlib
         st = photo.stat()
         ident = f"{os.path.abspath(photo)}|{st.st_size}|{st.st_mtime_ns}|{self.tag}"
         h = hashlib.sha1(ident.encode()).hexdigest()[:16]
-        return self.folder / f"{photo.stem}-{h}.pkl", ident
+        return self.folder / f"{photo.stem}-{h}.npz", ident
 
     def load(self, photo: Path):
-        import pickle
         try:
             path, ident = self._key(photo)
-            with open(path, "rb") as fh:
-                stored_ident, res = pickle.load(fh)
-        except (OSError, EOFError, pickle.UnpicklingError, ValueError):
+        except OSError:
+            return None
+        if not path.is_file():
+            return None
+        try:
+            stored_ident, res = decode_part(path)
+        except PartFileError as exc:
+            if self.log is not None:
+                self.log(f"{path}: stored result ignored ({exc}); measuring {photo} again")
             return None
         return res if stored_ident == ident else None
 
     def save(self, photo: Path, res) -> None:
-        import pickle
         self.folder.mkdir(parents=True, exist_ok=True)
         path, ident = self._key(photo)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        with open(tmp, "wb") as fh:
-            pickle.dump((ident, res), fh, protocol=pickle.HIGHEST_PROTOCOL)
+        tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}.npz")
+        np.savez(tmp, **encode_part(ident, res))
         os.replace(tmp, path)
 
 
@@ -224,6 +414,10 @@ def write_outputs(result: MeasureResult, overlays: bool = True) -> None:
     plots.psd_figure(result.psd, result.summary, out / "psd.png")
     if overlays:
         (out / "overlays").mkdir(exist_ok=True)
+        names = overlay_names(list(result.outlines))
+        if "overlay" in result.images:
+            names.update({str(i): str(n) for i, n in zip(result.images["image"], result.images["overlay"])
+                          if isinstance(n, str) and n})
         for img, (polys, refpoly) in result.outlines.items():
             ks = result.kernels[result.kernels["image"] == img]
-            plots.overlay(img, polys, refpoly, ks, out / "overlays" / (Path(img).stem + ".jpg"))
+            plots.overlay(img, polys, refpoly, ks, out / "overlays" / names[img])

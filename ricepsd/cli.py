@@ -24,6 +24,9 @@ def main():
 @click.option("--ref-mm", default=15.0, show_default=True, callback=_positive, type=float,
               help="Size of the reference: square side, strip length or disc diameter (mm).")
 @click.option("--ref-shape", type=click.Choice(["square", "strip", "disc"]), default="square", show_default=True)
+@click.option("--ref-pick", type=click.Choice(["largest", "smallest", "left", "right", "top", "bottom"]), default=None,
+              help="With several references of the shape in a photo: use this one (by size or position) "
+                   "instead of their mean; without it, references that disagree make the photo an error.")
 @click.option("--mm-per-px", type=float, default=None, callback=_positive, help="Known scale; skips the reference.")
 @click.option("--dpi", type=float, default=None, callback=_positive, help="Scanner resolution; skips the reference.")
 @click.option("--metric", type=click.Choice(["major", "feret"]), default="major", show_default=True)
@@ -42,15 +45,16 @@ def main():
               help="Run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786.")
 @click.option("--fresh", is_flag=True, help="Measure every photo again, ignoring results stored in DIR/parts.")
 @click.option("--quiet", "-q", is_flag=True)
-def measure_cmd(paths, out_dir, ref_mm, ref_shape, mm_per_px, dpi, metric, bin_mm, jobs, no_overlays,
+def measure_cmd(paths, out_dir, ref_mm, ref_shape, ref_pick, mm_per_px, dpi, metric, bin_mm, jobs, no_overlays,
                 min_area_mm2, no_split, pixel, downscale, backend, scheduler, fresh, quiet):
     """Measure the kernels in photos or folders of photos (PATHS).
 
     Writes kernels.csv, images.csv, psd.csv, summary.json, psd.png and
     overlays/ into --out.  Each photo's result is kept in --out/parts as soon
     as it is measured; re-running the same command measures only the photos
-    still missing.  Exit status: 0 all photos measured, 3 some failed, 2 bad
-    usage or nothing measurable.
+    still missing.  Exit status: 0 all photos measured, 3 some failed (a photo
+    without kernels, or whose references disagree, fails), 2 bad usage or no
+    kernel in any photo.
     """
     from .api import measure_images
 
@@ -58,7 +62,7 @@ def measure_cmd(paths, out_dir, ref_mm, ref_shape, mm_per_px, dpi, metric, bin_m
         raise click.UsageError("give either --mm-per-px or --dpi, not both")
     err = (lambda m: None) if quiet else (lambda m: click.echo(f"ricepsd: {m}", err=True))
     try:
-        res = measure_images(list(paths), out_dir=out_dir, ref_mm=ref_mm, ref_shape=ref_shape,
+        res = measure_images(list(paths), out_dir=out_dir, ref_mm=ref_mm, ref_shape=ref_shape, ref_pick=ref_pick,
                              mm_per_px=mm_per_px, dpi=dpi, metric=metric, bin_mm=bin_mm, jobs=jobs,
                              overlays=not no_overlays, progress=not quiet, subpixel=not pixel,
                              split=not no_split, downscale=downscale, min_area_mm2=min_area_mm2, log=err,
@@ -68,6 +72,8 @@ def measure_cmd(paths, out_dir, ref_mm, ref_shape, mm_per_px, dpi, metric, bin_m
     if len(res.images) == 0:
         click.echo("ricepsd: no photos found in the given paths (png, jpg, jpeg, tif, tiff, bmp)", err=True)
         sys.exit(2)
+    if res.exit_code == 2:
+        click.echo(f"ricepsd: {nothing_measurable(res.images)}", err=True)
     s = res.summary
     if not quiet:
         d = lambda k: "n/a" if s[k] is None else f"{s[k]:.3f}"  # noqa: E731
@@ -75,6 +81,23 @@ def measure_cmd(paths, out_dir, ref_mm, ref_shape, mm_per_px, dpi, metric, bin_m
                    f"({s['n_split']} split from clusters, {s['n_edge']} on the border and {s['n_debris']} debris excluded)")
         click.echo(f"D10 {d('D10')}  D30 {d('D30')}  D60 {d('D60')} mm   CU {d('CU')}  CC {d('CC')}   -> {out_dir}/")
     sys.exit(res.exit_code)
+
+
+def nothing_measurable(images) -> str:
+    """The one line for a run in which no photo gave a kernel: the photos and the likely fix."""
+    from pathlib import Path
+
+    names = [Path(str(i)).name for i in images["image"]]
+    shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+    errors = images["error"].fillna("").astype(str)
+    if errors.str.startswith("no kernels found").all():
+        fix = ("spread the kernels apart on a darker background, inside the frame, and check the scale "
+               "(--ref-mm, --mm-per-px, --dpi) and --min-area-mm2")
+    elif errors.str.startswith("no reference").all():
+        fix = "put the reference in the photos or give --mm-per-px / --dpi"
+    else:
+        fix = "see the error column of images.csv for each photo's reason"
+    return f"nothing measurable: no kernel found in {shown}; {fix}"
 
 
 if __name__ == "__main__":  # pragma: no cover

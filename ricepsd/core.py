@@ -15,13 +15,21 @@ EXPECTED_KERNEL_AREA_MM2 = math.pi / 4 * 6.6 * 2.2  # used only when a photo has
 
 
 class AnalysisError(Exception):
-    """A photo that cannot be measured; the message is one line."""
+    """A photo that cannot be measured; the message is one line.
+
+    ``candidates`` holds the reference candidates that were measured, if any.
+    """
+
+    def __init__(self, message: str, candidates=None):
+        super().__init__(message)
+        self.candidates = list(candidates or [])
 
 
 @dataclass
 class MeasureOptions:
     ref_shape: str = "square"
     ref_mm: float = 15.0
+    ref_pick: str | None = None
     mm_per_px: float | None = None
     dpi: float | None = None
     subpixel: bool = True
@@ -74,19 +82,19 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
         raise AnalysisError(f"blank frame: no contrast (grey level spread {sd:.2f})")
     if opts.mm_per_px is not None or opts.dpi is not None:
         ref = from_scale(opts.mm_per_px, opts.dpi)
-        ref = Reference(ref.shape, ref.mm_per_px * up, ref.size_px, None, None)
+        ref = Reference(ref.shape, ref.mm_per_px * up, ref.size_px, None, None, how=ref.how)
     else:
         try:
-            ref = find_reference(gray, opts.ref_shape, opts.ref_mm)
+            ref = find_reference(gray, opts.ref_shape, opts.ref_mm, opts.ref_pick)
         except ReferenceError as exc:
-            raise AnalysisError(str(exc)) from None
+            raise AnalysisError(str(exc), exc.candidates) from None
     mpp = ref.mm_per_px
     H, W = gray.shape
     bg = background(gray, mpp, so)
     mask, thr, _ = foreground(gray, bg)
-    if ref.polygon is not None:
+    if ref.candidates:  # every reference candidate, used or not, is kept out of the kernels
         rm = np.zeros(mask.shape, np.uint8)
-        cv2.fillPoly(rm, [np.round(ref.polygon - 0.5).astype(np.int32)], 1)
+        cv2.fillPoly(rm, [np.round(c.polygon - 0.5).astype(np.int32) for c in ref.candidates], 1)
         rm = cv2.dilate(rm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
         mask &= rm == 0
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)

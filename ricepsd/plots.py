@@ -42,7 +42,10 @@ def psd_figure(psd, summary: dict, path) -> None:
 
 
 def overlay(image_path, polys, refpoly, kernels, out_path, max_side: int = 2000) -> None:
-    """Outlines (green; split kernels orange), ids and the reference (cyan) on the photo."""
+    """Outlines (green; split kernels orange), ids and the reference(s) (cyan) on the photo.
+
+    ``refpoly``: one outline, a list of outlines, or None.
+    """
     import cv2
     from .io import read_image
 
@@ -63,7 +66,8 @@ def overlay(image_path, polys, refpoly, kernels, out_path, max_side: int = 2000)
             c = poly.mean(axis=0) * f
             cv2.putText(img, str(ids[k]), (int(c[0]) + 4, int(c[1])), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
                         (255, 255, 255), 1, cv2.LINE_AA)
-    if refpoly is not None:
-        pts = np.round((refpoly - 0.5) * f * 4).astype(np.int32)
+    refs = [] if refpoly is None else [refpoly] if isinstance(refpoly, np.ndarray) else list(refpoly)
+    for rp in refs:  # every reference the scale comes from
+        pts = np.round((rp - 0.5) * f * 4).astype(np.int32)
         cv2.polylines(img, [pts], True, (255, 255, 0), 2, lineType=cv2.LINE_AA, shift=2)
     cv2.imwrite(str(out_path), img, [cv2.IMWRITE_JPEG_QUALITY, 85])

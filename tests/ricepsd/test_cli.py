@@ -49,7 +49,8 @@ def test_good_folder_writes_every_file(folder, tmp_path):
         assert key in s
     assert s["images_ok"] == 2 and s["n_kernels"] == len(k)
     assert (o / "psd.png").stat().st_size > 1000
-    assert sorted(p.name for p in (o / "overlays").iterdir()) == ["good.jpg", "good2.jpg"]
+    assert sorted(p.name for p in (o / "overlays").iterdir()) == ["good2_png.jpg", "good_jpg.jpg"]
+    assert sorted(im.overlay) == ["good2_png.jpg", "good_jpg.jpg"]
 
 
 def test_bad_files_are_error_rows_and_good_ones_still_measured(folder, tmp_path):
@@ -164,7 +165,7 @@ def test_empty_and_single_kernel_photos_are_well_defined(tmp_path, n):
     ph = make_photo(px_per_mm=10.0, seed=36, size=(900, 700), n_kernels=n, noise_sd=2.0)
     write_photo(ph, tmp_path / "p.png")
     code, out = run_cli(tmp_path / "p.png", "--out", tmp_path / "o", "-q")
-    assert code == 0
+    assert code == (2 if n == 0 else 0)  # no kernel in any photo: nothing measurable
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert s["n_kernels"] == n and s["D10"] is None and s["CU"] is None and s["CC"] is None
     assert s["std_mm"] is None
@@ -173,3 +174,73 @@ def test_empty_and_single_kernel_photos_are_well_defined(tmp_path, n):
     else:
         assert s["mean_mm"] == pytest.approx(ph.truth.major_ij_mm.iloc[0], rel=0.005)
         assert any("D10 undefined: 1 kernel(s)" in x for x in s["notes"])
+
+
+def _no_kernel_error(row, min_area=1):
+    return (f"no kernels found ({row.n_edge} object(s) on the border, {row.n_debris} debris under {min_area} mm^2, "
+            f"{row.n_rejected} rejected); spread the kernels apart on a darker background, inside the frame")
+
+
+def test_photos_without_kernels_exit_2_alone_and_3_beside_measured_ones(folder, tmp_path):
+    d, ph, _ = folder
+    src = tmp_path / "in"
+    src.mkdir()
+    for i in range(2):
+        write_photo(make_photo(px_per_mm=10.0, seed=37 + i, size=(900, 700), n_kernels=0, noise_sd=2.0),
+                    src / f"empty{i}.png")
+    # only photos without kernels: nothing measurable, exit 2, one line naming them and the fix
+    code, out = run_cli(src, "--out", tmp_path / "o", "-q")
+    assert code == 2
+    assert out.splitlines() == [
+        "ricepsd: nothing measurable: no kernel found in empty0.png, empty1.png; spread the kernels apart on a "
+        "darker background, inside the frame, and check the scale (--ref-mm, --mm-per-px, --dpi) and --min-area-mm2"]
+    im = pd.read_csv(tmp_path / "o" / "images.csv")
+    assert (im.status == "error").all()
+    for row in im.itertuples():
+        assert row.error == _no_kernel_error(row)
+        assert row.mm_per_px == pytest.approx(0.1, rel=0.002)  # the scale was found; only kernels are missing
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["images_ok"] == 0 and s["images_failed"] == 2 and s["n_kernels"] == 0
+    # beside a photo with kernels: an error row each, exit 3, the kernels still measured
+    (src / "good.jpg").write_bytes((d / "good.jpg").read_bytes())
+    code, out = run_cli(src, "--out", tmp_path / "o2")
+    assert code == 3
+    im = pd.read_csv(tmp_path / "o2" / "images.csv").set_index("image")
+    assert im.loc[str(src / "good.jpg"), "status"] == "ok"
+    row = im.loc[str(src / "empty0.png")]
+    assert row.status == "error" and row.error == _no_kernel_error(row)
+    assert f"ricepsd: {src / 'empty0.png'}: {_no_kernel_error(row)}" in out.splitlines()
+    assert "nothing measurable" not in out
+    assert len(pd.read_csv(tmp_path / "o2" / "kernels.csv")) == len(ph.truth)
+
+
+def test_overlays_of_photos_with_the_same_stem_do_not_overwrite_each_other(folder, tmp_path):
+    d, _, _ = folder
+    a, b = tmp_path / "day1", tmp_path / "day2"
+    a.mkdir()
+    b.mkdir()
+    ph = make_photo(px_per_mm=10.0, seed=41, size=(900, 700), n_kernels=6, noise_sd=2.0)
+    ph2 = make_photo(px_per_mm=10.0, seed=42, size=(900, 700), n_kernels=9, noise_sd=2.0)
+    write_photo(ph, a / "s.jpg")
+    write_photo(ph2, a / "s.png")
+    (b / "s.jpg").write_bytes((d / "good.jpg").read_bytes())
+    code, out = run_cli(a, b, "--out", tmp_path / "o", "-q")
+    assert code == 0, out
+    im = pd.read_csv(tmp_path / "o" / "images.csv").set_index("image")
+    assert im.overlay.to_dict() == {str(a / "s.jpg"): "day1__s_jpg.jpg", str(a / "s.png"): "s_png.jpg",
+                                    str(b / "s.jpg"): "day2__s_jpg.jpg"}
+    pics = sorted(p.name for p in (tmp_path / "o" / "overlays").iterdir())
+    assert pics == ["day1__s_jpg.jpg", "day2__s_jpg.jpg", "s_png.jpg"]
+    # each overlay is its own photo's (different photos -> different pictures)
+    import cv2
+    imgs = [cv2.imread(str(tmp_path / "o" / "overlays" / n)) for n in pics]
+    assert not np.array_equal(imgs[0], imgs[1]) and not np.array_equal(imgs[0], imgs[2])
+
+
+def test_overlay_names_are_unique():
+    from ricepsd.api import overlay_names
+    got = overlay_names(["/x/a.jpg", "/x/a.png", "/x/a_png.jpg", "/y/z/a.jpg", "/x/noext"])
+    assert got == {"/x/a.jpg": "x__a_jpg.jpg", "/x/a.png": "a_png.jpg", "/x/a_png.jpg": "a_png_jpg.jpg",
+                   "/y/z/a.jpg": "y__z__a_jpg.jpg", "/x/noext": "noext.jpg"}
+    assert overlay_names(["/x/a_png.jpg", "/x/a_png"]) == {"/x/a_png.jpg": "a_png_jpg.jpg", "/x/a_png": "a_png.jpg"}
+    assert overlay_names(["/x/a.png", "/x/a_png"]) == {"/x/a.png": "a_png.jpg", "/x/a_png": "a_png-2.jpg"}
