@@ -151,7 +151,7 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
 
     Photos are measured one per job: in this process, on a pool of ``jobs``
     processes, or on Dask (``backend="dask"``, or ``scheduler`` =
-    an existing cluster's address); see :mod:`pipelines.jobs`.  With
+    an existing cluster's address); see :mod:`ricemill.jobs`.  With
     ``out_dir`` each photo's result is stored in ``out_dir/parts/`` as soon as
     it is measured, so an interrupted batch re-run with the same options
     measures only the photos still missing (``resume=False`` measures all).
@@ -201,7 +201,7 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
         bar = tqdm(total=len(todo), unit="photo", desc="measuring")
     tasks = [(images[n_], opts, want) for n_ in todo]
     if jobs and jobs > 1 or scheduler or backend not in ("auto", "serial"):
-        from pipelines.jobs import run_jobs
+        from ricemill.jobs import run_jobs
         stream = run_jobs(_one, tasks, backend=backend, jobs=jobs, scheduler=scheduler)
     else:
         stream = ((i, _one(t), None) for i, t in enumerate(tasks))

@@ -50,7 +50,7 @@ def _prefer_openmp():
     OpenMP's 2 us (docs/performance.md), and a mill step starts a dozen. So OpenMP comes
     first, then TBB, then Numba's own pool, unless the user chose (NUMBA_THREADING_LAYER or
     NUMBA_THREADING_LAYER_PRIORITY). Numba's OpenMP layer is not fork-safe: our process
-    pools start their workers with 'spawn' (pipelines/jobs.py)."""
+    pools start their workers with 'spawn' (ricemill/jobs.py)."""
     import os
     if "NUMBA_THREADING_LAYER" in os.environ or "NUMBA_THREADING_LAYER_PRIORITY" in os.environ:
         return

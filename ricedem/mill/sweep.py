@@ -156,7 +156,7 @@ def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, set
              duration=None, backend="auto", scheduler=None, log=print) -> dict:
     """One simulation per point of the grid (the Cartesian product of its values).
 
-    Runs go through :func:`pipelines.jobs.run_jobs` (a process pool, or Dask
+    Runs go through :func:`ricemill.jobs.run_jobs` (a process pool, or Dask
     with ``backend="dask"`` / ``scheduler=ADDRESS``); each lands in its own
     folder as it finishes, finished folders are reused, and a failed run is
     reported without stopping the others.  ``rpm`` is the shaft speed; any
@@ -165,7 +165,7 @@ def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, set
     """
     import itertools
 
-    from pipelines.jobs import run_jobs
+    from ricemill.jobs import run_jobs
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

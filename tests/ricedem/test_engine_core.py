@@ -392,7 +392,7 @@ def _bed_job(seed, threads=None):
 def test_process_pool_after_parallel_kernels_in_the_parent():
     """GNU OpenMP is not fork-safe: a forked child of a process that has run a parallel kernel
     aborts. The pool starts its workers with spawn, so this works and agrees with serial."""
-    from pipelines.jobs import run_jobs
+    from ricemill.jobs import run_jobs
     want = {s: _bed_job(s, threads=2) for s in (1, 2)}  # the thread pool runs in this process
     got = {i + 1: r for i, r, e in run_jobs(_bed_job, [1, 2], backend="process", jobs=2)
            if e is None}

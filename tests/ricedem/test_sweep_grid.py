@@ -97,7 +97,7 @@ def test_a_failing_point_is_reported_and_the_others_land(scene, tmp_path):
 def test_sweep_on_a_local_dask_cluster_with_a_worker_killed(scene, tmp_path):
     # only this test needs Dask: the skip stays here, so the tests above run without it
     pytest.importorskip("distributed", reason="dask.distributed not installed (pip install 'ricemill[dask]')")
-    from pipelines.jobs import dask_client
+    from ricemill.jobs import dask_client
 
     out = tmp_path / "sw"
     grid = {"materials.rice.density": ["1000", "1300", "1600", "1900"]}
@@ -118,7 +118,7 @@ def test_sweep_on_a_local_dask_cluster_with_a_worker_killed(scene, tmp_path):
         t = threading.Thread(target=killer, daemon=True)
         t.start()
         # the sweep's own job function, through this client (the cluster whose worker dies)
-        from pipelines.jobs import run_jobs
+        from ricemill.jobs import run_jobs
 
         from ricedem.mill import sweep as sw
         args = [({"materials.rice.density": v}, out / f"materials.rice.density={v}", str(scene), None, [], 1, None)

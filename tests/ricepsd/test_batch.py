@@ -78,7 +78,7 @@ def _need_dask():
 @pytest.fixture(scope="module")
 def cluster():
     _need_dask()
-    from pipelines.jobs import dask_client
+    from ricemill.jobs import dask_client
     with dask_client(2) as client:
         yield client
 
@@ -97,7 +97,7 @@ def _slow_measure(task):
 
 
 def test_a_worker_killed_mid_batch_loses_nothing(photos, cluster):
-    from pipelines.jobs import run_jobs
+    from ricemill.jobs import run_jobs
     images = sorted(photos.glob("*.png"))
     tasks = [(p, api.MeasureOptions(), False) for p in images] * 2  # 8 jobs of about a second
     workers = cluster.cluster.workers
@@ -115,7 +115,7 @@ def test_a_worker_killed_mid_batch_loses_nothing(photos, cluster):
 
 
 def test_bad_backend_options():
-    from pipelines.jobs import choose_backend
+    from ricemill.jobs import choose_backend
     with pytest.raises(ValueError, match="unknown backend"):
         choose_backend("mpi", 2, None)
     with pytest.raises(ValueError, match="needs the dask backend"):
