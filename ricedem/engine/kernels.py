@@ -357,7 +357,7 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                   wall_type, wall_mat, wall_geo, wall_vel, wall_om, wall_pt,
                   tri_v, tri_n, tri_vid, e_d, e_cp, e_feat, e_del,
                   spos, srad, sbody, smat, svel, bomega, bmass, binvI, tab, attract, dt,
-                  sF, sT, sovl, wfn, wvt, wvn, wcp, wnrm, wact, wear_pp_s, wear_pw_s):
+                  sF, sT, sovl, wfn, wvt, wvn, wcp, wnrm, wfv, wact, wear_pp_s, wear_pw_s):
     """Each sphere's total force and torque into sF, sT: its pair sums (acc[s] from
     `pair_forces`), plus the halo rows that hold its share from other chunks
     (acc[S + hlist[q]] for q in hstart[s]:hstart[s + 1], in a fixed order), plus its wall
@@ -606,6 +606,9 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                 wnrm[e, 0] = nx
                 wnrm[e, 1] = ny
                 wnrm[e, 2] = nz
+                wfv[e, 0] = cfx                    # the force on the sphere (the wall gets -wfv)
+                wfv[e, 1] = cfy
+                wfv[e, 2] = cfz
                 wear_pw_s[s, w] += fnm * vtm * dt
         sF[s, 0] = fx
         sF[s, 1] = fy

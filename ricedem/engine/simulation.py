@@ -92,7 +92,7 @@ class ContactSample:
     """Every active contact of one step (see docs/engine_api.md)."""
 
     FIELDS = ("body_i", "body_j", "wall", "element", "sphere_i", "sphere_j", "point", "normal",
-              "fn", "vt", "vn")
+              "fn", "vt", "vn", "force")
 
     def __init__(self, **kw):
         for f in self.FIELDS:
@@ -632,6 +632,7 @@ class Simulation:
         self.wvn = self._pooled("wvn", n)
         self.wcp = self._pooled("wcp", n, (3,))
         self.wnrm = self._pooled("wnrm", n, (3,))
+        self.wfv = self._pooled("wfv", n, (3,))
 
     def _listbuf(self, name, n, tail=(), dtype=np.int64):
         """The neighbour lists a rebuild makes are double-buffered: the old lists are read
@@ -949,7 +950,7 @@ class Simulation:
                         self.e_feat, self.e_del, self.spos, self.srad, self.sbody, self.smat, self.svel,
                         self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
                         self.sF, self.sT, self.sovl, self.wfn, self.wvt, self.wvn, self.wcp,
-                        self.wnrm, self.wact, self.wear_pp_s, self.wear_pw_s)
+                        self.wnrm, self.wfv, self.wact, self.wear_pp_s, self.wear_pw_s)
 
     def _guard(self, fl, ov):
         """fl: largest body flag (second_half), ov: deepest overlap / radius (sphere_forces)."""
@@ -1020,7 +1021,9 @@ class Simulation:
             normal=np.concatenate([n, self.wnrm[we]]),
             fn=np.concatenate([self.pfn[act], self.wfn[we]]),
             vt=np.concatenate([self.pvt[act], self.wvt[we]]),
-            vn=np.concatenate([self.pvn[act], self.wvn[we]]))
+            vn=np.concatenate([self.pvn[act], self.wvn[we]]),
+            # force on the sphere as a vector: wall contacts only (pair contacts: NaN)
+            force=np.concatenate([np.full((npp, 3), np.nan), self.wfv[we]]))
 
     def n_contacts(self):
         return int((self.povl > 0).sum() + (self.wact == 1).sum())

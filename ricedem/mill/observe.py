@@ -171,6 +171,7 @@ class MillObserver:
             particle_volume=self.particle_volume, k=float(p["archard_k"]), h=float(p["hardness"]),
             rho=self._grain_density(sim, scene_data), pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]),
             n_slots=self.layout.n if self.layout is not None else 0,
+            torque_parts=self._driven_parts(sim, scene_data), torque_axis=self._shaft_axis(scene_data),
             screen_map=(ScreenMap(d.screen_sides, d.screen_apothem, d.screen_rotation, d.rib_z0, d.screen_top,
                                   int(p["screen_strips_per_face"]), int(p["screen_bands"]))
                         if p["screen_map"] else None))
@@ -188,6 +189,26 @@ class MillObserver:
         self.ck_steps = int(round(ck / sim.dt)) if ck > 0 else 0
 
     # ----------------------------------------------------------- helpers
+    @staticmethod
+    def _driven_parts(sim, scene_data) -> dict:
+        """{part: [wall indices]} of the driven rotating walls (shaft, screw, ribs)."""
+        out: dict = {}
+        by_name = {w.get("name"): w for w in scene_data.get("walls", [])}
+        for w in sim.walls:
+            m = (by_name.get(w.name) or {}).get("motion") or {}
+            if m.get("type") == "rotate" and m.get("driven", True):
+                out.setdefault(w.part, []).append(w.index)
+        return out
+
+    @staticmethod
+    def _shaft_axis(scene_data):
+        for w in scene_data.get("walls", []):
+            m = w.get("motion") or {}
+            if m.get("type") == "rotate" and m.get("driven", True):
+                ax = np.asarray(m.get("axis", [0.0, 0.0, 1.0]), np.float64)
+                return (np.asarray(m.get("point", [0.0, 0.0, 0.0]), np.float64), ax / np.linalg.norm(ax))
+        return None
+
     def _region_volumes(self) -> np.ndarray:
         d = self.dims
         if abs(self.regions.dz - d.region_height) < 1e-12 and self.regions.n == d.n_regions:
@@ -251,24 +272,31 @@ class MillObserver:
             self._next_ts = t + float(self.p["timeseries_every"]) - 1e-12
             if self.layout is not None:
                 sp = sim.spheres
-                slots = self.layout.slots_of(sp.offset)
+                slots = self._slots(sim)
                 self.profile_exact.append((t, slot_work(slots, sp.wear_work_pp, sp.wear_work_pw,
                                                         self.wall_type, self.layout.n)))
         if t >= self.shaft_start:
             si = sj = None
             if self.layout is not None:
-                off = sim.spheres.offset
-                si = self.layout.slots_of(off[contacts.sphere_i])
-                sj = np.where(contacts.sphere_j >= 0,
-                              self.layout.slots_of(off[np.maximum(contacts.sphere_j, 0)]), -1)
+                slots = self._slots(sim)
+                si = slots[contacts.sphere_i]
+                sj = np.where(contacts.sphere_j >= 0, slots[np.maximum(contacts.sphere_j, 0)], -1)
             ids = getattr(st, "id", None)
             self.stats.add_sample(t, contacts.body_i, contacts.body_j, contacts.wall, contacts.point,
                                   contacts.fn, contacts.vt, contacts.vn, grain_pos=st.pos[act],
                                   normal=getattr(contacts, "normal", None), slot_i=si, slot_j=sj,
+                                  force=getattr(contacts, "force", None),
                                   grain_ids=(np.asarray(ids)[act] if ids is not None
                                              else np.nonzero(act)[0]))
         if self.ck_steps and sim.step_count % self.ck_steps == 0:
             self.save_state(sim)       # same step as the engine's checkpoint
+
+    def _slots(self, sim) -> np.ndarray:
+        """Slot of every sphere (by the engine's sphere index), once per step."""
+        if getattr(self, "_slots_step", None) != sim.step_count:
+            self._slots_all = self.layout.slots_of(sim.spheres.offset)
+            self._slots_step = sim.step_count
+        return self._slots_all
 
     def _checkpoint_callback(self, sim) -> None:
         """Checkpoint steps that are not sample steps (then on_sample does not run)."""
@@ -327,6 +355,12 @@ class MillObserver:
             extra["grain_wear_circulation"] = conv[0]
         if profile is not None:
             extra["wear_profile"] = profile["summary"]
+        if "torque_N_m" in res:
+            omega = self.rpm * 2 * np.pi / 60.0
+            extra["shaft_torque_N_m"] = res["torque_N_m"]
+            extra["shaft_torque_err_N_m"] = res["torque_N_m_err"]
+            extra["shaft_power_W"] = {k: -v * omega for k, v in res["torque_N_m"].items()}
+            extra["shaft_power_err_W"] = {k: v * abs(omega) for k, v in res["torque_N_m_err"].items()}
         screen = None
         if "screen_force_N" in res:
             sm = self.stats.screen_map

@@ -24,7 +24,7 @@ import numpy as np
 STATE_FILE = "mill_observer_state.npz"
 LEGACY_FILE = "mill_observer_state.pkl"
 VERSION = 1
-_SAMPLE_KEYS = ("count", "fn", "ds", "wear", "wear_all", "grains_in")
+_SAMPLE_KEYS = ("count", "fn", "ds", "wear", "wear_all", "grains_in", "torque")
 _CHUNK_ARRAYS = ("grain", "presence", "profile", "pdf_counts", "screen")
 _CHUNK_SCALARS = ("first", "t0", "n", "pdf_n", "pdf_above", "pdf_overflow")
 
@@ -60,7 +60,7 @@ def save(path, *, t: float, step: int, stats: dict, timeseries: list, next_ts: f
     path = Path(path)
     arrays = {"t": np.asarray(stats["t"], np.float64), "grains_t": np.asarray(stats["_grains_t"], np.float64)}
     for k in _SAMPLE_KEYS:
-        rows = stats[f"_{k}"]
+        rows = stats.get(f"_{k}", [])
         arrays[k] = _stack(rows, (0,))
     chunks = stats["_chunks"]
     for k in _CHUNK_ARRAYS:
@@ -110,7 +110,7 @@ def load(path) -> dict:
         chunks.append(d)
     stats = {"t": arrays["t"].tolist(), "_grains_t": arrays["grains_t"].tolist(), "_chunks": chunks}
     for k in _SAMPLE_KEYS:
-        stats[f"_{k}"] = list(arrays[k])
+        stats[f"_{k}"] = list(arrays[k]) if k in arrays else []
     profile = list(zip(arrays["profile_t"].tolist(), list(arrays["profile_exact"])))
     return {"t": meta["t"], "step": meta["step"], "next_ts": meta["next_ts"], "stats": stats,
             "timeseries": meta["timeseries"], "profile_exact": profile}

@@ -60,7 +60,7 @@ class ContactStatistics:
                  region_volume=None, particle_volume=None,
                  k: float = K_RICE, h: float = H_RICE, rho: float = RHO_RICE,
                  pdf_v_max: float = 12.0, pdf_bins: int = 1200, wall_shift: float = 0.3e-3,
-                 n_slots: int = 0, screen_map=None):
+                 n_slots: int = 0, screen_map=None, torque_parts=None, torque_axis=None):
         if not dt > 0:
             raise ValueError(f"ContactStatistics: dt must be > 0, got {dt}")
         self.regions = regions
@@ -75,6 +75,11 @@ class ContactStatistics:
         self.wall_shift = float(wall_shift)
         self.n_slots = int(n_slots)
         self.screen_map = screen_map            # ricedem.stats.pressure.ScreenMap, or None
+        # torque of the contact forces on the driven walls about the shaft axis: {part: [wall indices]},
+        # axis = (point, unit direction)
+        self.torque_parts = dict(torque_parts or {})
+        self.torque_axis = torque_axis
+        self._torque: list[np.ndarray] = []
         self.t: list[float] = []
         self._count: list[np.ndarray] = []
         self._fn: list[np.ndarray] = []
@@ -114,7 +119,7 @@ class ContactStatistics:
         """Everything needed to continue after a restart (chunk closed first)."""
         self.close_chunk()
         return {k: getattr(self, k) for k in ("t", "_count", "_fn", "_ds", "_wear", "_wear_all",
-                                              "_grains_in", "_grains_t", "_chunks")}
+                                              "_grains_in", "_grains_t", "_chunks", "_torque")}
 
     def load_state_dict(self, state: dict) -> None:
         for k, v in state.items():
@@ -126,7 +131,7 @@ class ContactStatistics:
         return len(self.t)
 
     def add_sample(self, t: float, body_i, body_j, wall, point, fn, vt, vn, grain_pos=None,
-                   normal=None, slot_i=None, slot_j=None, grain_ids=None) -> None:
+                   normal=None, slot_i=None, slot_j=None, grain_ids=None, force=None) -> None:
         """Add one snapshot of all active contacts (and optionally grain centres).
 
         A wall contact's point lies on the wall, e.g. exactly on the screen,
@@ -174,6 +179,8 @@ class ContactStatistics:
         self._chunk_grain += np.bincount(gi, weights=r, minlength=self.n_grains)
         pp = gj >= 0
         self._chunk_grain += np.bincount(gj[pp], weights=r[pp], minlength=self.n_grains)
+        if self.torque_parts and force is not None:
+            self._torque.append(self.axial_torque(np.asarray(wall), point, np.asarray(force, np.float64)))
         if self._chunk_screen is not None:
             ps = in_ch & (ctype == PS)
             self._chunk_screen += self.screen_map.accumulate(point[ps], fn[ps])
@@ -191,6 +198,18 @@ class ContactStatistics:
         self.t.append(float(t))
         if len(self.t) - self._chunk_first >= self.chunk_samples:
             self.close_chunk()
+
+    def axial_torque(self, wall, point, force) -> np.ndarray:
+        """Torque (N m) of the contact forces on each driven part about the shaft axis, and their sum."""
+        p0, ax = (np.asarray(v, np.float64) for v in self.torque_axis)
+        out = np.zeros(len(self.torque_parts) + 1)
+        for k, walls in enumerate(self.torque_parts.values()):
+            sel = np.isin(wall, walls)
+            if sel.any():
+                arm = point[sel] - p0
+                out[k] = float(np.sum(np.cross(arm, -force[sel]) @ ax))   # the wall feels -F
+        out[-1] = out[:-1].sum()
+        return out
 
     def _add_profile(self, ctype, rate, si, sj, pp) -> None:
         """Charge each in-chamber contact's wear to the slot of the sphere that touched."""
@@ -270,6 +289,11 @@ class ContactStatistics:
             "grain_chunk_volume_m3": self._chunk_series(chunks, "grain", scale=self._sample_interval()),
             "grain_chunk_presence": self._chunk_series(chunks, "presence", scale=None),
         }
+        if self.torque_parts and len(self._torque) == len(self.t):
+            tq, tq_err = block_mean(np.stack(self._torque[i0:]), nb)
+            names = list(self.torque_parts) + ["total"]
+            out["torque_N_m"] = dict(zip(names, map(float, tq)))
+            out["torque_N_m_err"] = dict(zip(names, map(float, tq_err)))
         if self.screen_map is not None:
             scr = [c["screen"] for c in chunks if "screen" in c]
             out["screen_force_N"] = (np.sum(scr, axis=0) if scr else np.zeros(self.screen_map.shape)) / ns

@@ -41,12 +41,19 @@ class SlotLayout:
         return np.column_stack([lo, hi]) / self.half_length
 
     def slots_of(self, offsets: np.ndarray, tol: float | None = None) -> np.ndarray:
-        """Slot of each sphere given its body-frame centre; -1 where none matches within ``tol``."""
+        """Slot of each sphere given its body-frame centre; -1 where none matches within ``tol``.
+
+        The nearest slot along the axis, then a check of the full distance to its centre (a
+        sphere of another template falls out): linear in the number of spheres."""
         off = np.asarray(offsets, dtype=np.float64).reshape(-1, 3)
         tol = 0.05 * float(self.radii.min()) if tol is None else tol
-        d = np.linalg.norm(off[:, None, :] - self.offsets[None, :, :], axis=2)
-        k = np.argmin(d, axis=1)
-        return np.where(d[np.arange(len(off)), k] <= tol, k, -1).astype(np.int64)
+        ax = off @ self.axis
+        if self.n == 1:
+            k = np.zeros(len(off), np.int64)
+        else:
+            k = np.searchsorted(0.5 * (self.axial[1:] + self.axial[:-1]), ax).astype(np.int64)
+        d2 = np.sum((off - self.offsets[k]) ** 2, axis=1)
+        return np.where(d2 <= tol * tol, k, -1)
 
 
 def slot_layout(offsets, radii) -> SlotLayout:
@@ -82,13 +89,12 @@ def slot_work(slots: np.ndarray, work_pp: np.ndarray, work_pw: np.ndarray, wall_
     Spheres with slot -1 are left out.
     """
     s = np.asarray(slots, dtype=np.int64)
+    wt = np.minimum(np.asarray(wall_type, dtype=np.int64), OTHER)
+    onehot = np.zeros((len(wt), N_TYPES + 1))
+    onehot[np.arange(len(wt)), wt] = 1.0
+    per_type = np.asarray(work_pw, np.float64) @ onehot               # (spheres, 4): pr, ps, other by column
+    per_type[:, 0] = work_pp
     ok = s >= 0
-    out = np.zeros((n_slots, N_TYPES + 1))
-    out[:, 0] = np.bincount(s[ok], weights=np.asarray(work_pp)[ok], minlength=n_slots)[:n_slots]
-    pw = np.asarray(work_pw)
-    wt = np.asarray(wall_type, dtype=np.int64)
-    for t in range(1, N_TYPES + 1):
-        cols = np.nonzero(wt == t)[0] if t < OTHER else np.nonzero(wt >= OTHER)[0]
-        if len(cols):
-            out[:, t] = np.bincount(s[ok], weights=pw[ok][:, cols].sum(axis=1), minlength=n_slots)[:n_slots]
-    return out
+    key = s[ok][:, None] * (N_TYPES + 1) + np.arange(N_TYPES + 1)[None, :]
+    out = np.bincount(key.ravel(), weights=per_type[ok].ravel(), minlength=n_slots * (N_TYPES + 1))
+    return out[: n_slots * (N_TYPES + 1)].reshape(n_slots, N_TYPES + 1)

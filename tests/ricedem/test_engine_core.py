@@ -439,3 +439,36 @@ def test_motion_changed_between_steps_takes_effect():
     mot["start"] = 1.0                                  # not started yet: at rest, angle 0
     sim.step(1)
     assert sim.wall_om[0, 2] == 0.0 and sim._wall_state[0, 0] == 0.0
+
+
+def test_wall_contact_force_vector_at_rest_and_sliding():
+    """ContactSample.force (wall contacts, "wear" effect): a sphere at rest on a floor feels m g
+    up; one sliding along +x feels the Coulomb force mu Fn against the sliding, Fn = m g."""
+    from ricedem.testing import floor, make_scene, sphere
+    r, rho, g, mu = 1.1e-3, 1550.0, 9.81, 0.15
+    m = rho * 4 / 3 * np.pi * r ** 3
+    rest = Simulation(make_scene([sphere([0, 0, r])], [floor()], effects=EFF + ["wear"], dt=2e-6, mu=mu))
+    rest.step(40000)                                          # 0.08 s: the bounce has died away
+    c = rest.contacts()
+    assert len(c) == 1 and c.wall[0] == 0
+    assert c.force[0] == pytest.approx([0.0, 0.0, m * g], rel=1e-3, abs=1e-12 * m * g)
+    slide = Simulation(make_scene([sphere([0, 0, r - 0.5e-6], vel=(0.3, 0, 0))], [floor()],
+                                  effects=EFF + ["wear"], dt=2e-6, mu=mu, e=0.1,
+                                  extra_sim={"domain": {"min": [-0.05, -0.01, -0.01], "max": [0.05, 0.01, 0.01]}}))
+    slide.step(20000)          # 0.04 s: still sliding (rolling sets in at 2 v0 / (7 mu g) = 0.058 s)
+    c = slide.contacts()
+    assert c.force[0, 0] == pytest.approx(-mu * c.fn[0], rel=1e-6)
+    assert c.fn[0] == pytest.approx(m * g, rel=0.02)
+
+
+def testaxial_torque_of_wall_forces_is_r_cross_minus_f():
+    from ricedem.stats import ContactStatistics, Regions
+    cs = ContactStatistics(Regions(z0=0.0, dz=0.01, n=1), ["shaft", "ribs"], 1, 1e-4,
+                           torque_parts={"shaft": [0], "ribs": [1]},
+                           torque_axis=((0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+    # a grain at radius 10 mm pushed by the shaft along +y (the grain feels +y, the shaft -y)
+    pts = np.array([[0.01, 0.0, 0.005], [0.0, 0.02, 0.005]])
+    f_on_grain = np.array([[0.0, 2.0, 5.0], [1.0, 0.0, 0.0]])
+    tq = cs.axial_torque(np.array([0, 1]), pts, f_on_grain)
+    # shaft: r x (-F) . z = 0.01 * (-2) = -0.02 N m; ribs: (0, 0.02) x (-1, 0) . z = 0.02 N m
+    assert tq.tolist() == pytest.approx([-0.02, 0.02, 0.0])

@@ -211,3 +211,15 @@ def test_smoke_screen_pressure_map_integrates_to_the_screen_force(smoke):
     sp = summ["screen_pressure"]
     assert sp["total_normal_force_N"] == pytest.approx(sp["regions_total_normal_force_N"], rel=1e-9)
     assert (out / "screen_pressure.png").stat().st_size > 1000
+
+
+def test_smoke_shaft_torque_and_power(smoke):
+    """The grains resist the rotor: negative torque about +z for rpm > 0, positive power,
+    the parts adding up to the total, power = -torque x omega."""
+    _, summ = smoke
+    tq, pw = summ["shaft_torque_N_m"], summ["shaft_power_W"]
+    assert set(tq) == {"shaft", "screw", "ribs", "total"} and set(summ["shaft_torque_err_N_m"]) == set(tq)
+    assert tq["total"] == pytest.approx(tq["shaft"] + tq["screw"] + tq["ribs"], rel=1e-9)
+    assert tq["total"] < 0 < pw["total"]
+    omega = summ["rpm"] * 2 * np.pi / 60
+    assert pw["total"] == pytest.approx(-tq["total"] * omega, rel=1e-12)
