@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ricemill.jsonutil import json_default
+
 from . import distribution
 from .core import AnalysisError, MeasureOptions, analyze
 from .io import ImageReadError, collect_images, read_image, write_json
@@ -272,17 +274,6 @@ def _part_digest(meta: bytes, arrays) -> str:
     return h.hexdigest()
 
 
-def _plain(o):
-    """JSON for the numpy scalars in a result row."""
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    raise TypeError(f"not storable in a part file: {type(o).__name__}")
-
-
 def encode_part(ident: str, res) -> dict:
     """A photo's result ``(row, kernels, extra)`` as plain arrays for ``np.savez``.
 
@@ -294,7 +285,7 @@ def encode_part(ident: str, res) -> dict:
     polys, refpolys = extra if extra is not None else ([], [])
     meta = json.dumps({"format": PART_FORMAT, "version": PART_VERSION, "ident": ident, "row": row,
                        "kernels": kernels, "outlines": extra is not None},
-                      default=_plain, allow_nan=True).encode()
+                      default=json_default, allow_nan=True).encode()
     xy, lens = _stack(polys)
     ref, ref_lens = _stack(refpolys)
     digest = _part_digest(meta, (xy, lens, ref, ref_lens))

@@ -296,7 +296,7 @@ def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
     if meta.get("steps") and steps < int(meta["steps"]):
         summary["status"] = "incomplete"
         warnings.warn(f"{run_dir}: the dumps end at step {steps} of {meta['steps']} (run cut short?)")
-    from .export import json_default
+    from ricemill.jsonutil import json_default
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=json_default))
     return summary
 

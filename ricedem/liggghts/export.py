@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ricemill.jsonutil import json_default
+
 from ricedem.geometry import TriMesh
 from ricedem.particles import ellipsoid_template, sphere_template, spheres_template
 from ricedem.stats import OTHER, wall_types
@@ -670,18 +672,6 @@ def _inside_region(reg, positions) -> int:
 
 def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c == "_" else "_" for c in name)
-
-
-def json_default(x):
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.floating):
-        return float(x)
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    raise TypeError(type(x).__name__)
 
 
 def _readme(scene, meta) -> str:

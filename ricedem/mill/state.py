@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ricemill.jsonutil import json_default
+
 STATE_FILE = "mill_observer_state.npz"
 LEGACY_FILE = "mill_observer_state.pkl"
 VERSION = 1
@@ -42,12 +44,6 @@ def _digest(arrays: dict) -> str:
         h.update(str(a.shape).encode())
         h.update(a.tobytes())
     return h.hexdigest()
-
-
-def _plain(o):
-    if isinstance(o, (np.integer, np.floating, np.bool_)):
-        return o.item()
-    raise TypeError(f"mill observer state: cannot store {type(o).__name__}")
 
 
 def _stack(rows, tail_shape) -> np.ndarray:
@@ -73,7 +69,7 @@ def save(path, *, t: float, step: int, stats: dict, timeseries: list, next_ts: f
             "chunks": [{k: c[k] for k in _CHUNK_SCALARS if k in c} for c in chunks],
             "timeseries": timeseries}
     meta["sha256"] = _digest(arrays)
-    arrays["meta"] = np.array(json.dumps(meta, allow_nan=True, default=_plain))
+    arrays["meta"] = np.array(json.dumps(meta, allow_nan=True, default=json_default))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as fh:
