@@ -23,10 +23,27 @@ def allowed() -> bool:
     return os.environ.get(ENV, "").strip().lower() in ("1", "true", "yes")
 
 
+def _own(module: str) -> bool:
+    return module.startswith(OWN_PREFIX)
+
+
+def builtin_hook(spec: str, name: str, what: str):
+    """The attribute ``name`` (e.g. a ``check_params`` hook) of the module that ``spec`` names,
+    when that is one of ricedem's own; None for code from outside ricedem (never imported here)
+    or a module without it."""
+    mod = str(spec).partition(":")[0]
+    if not _own(mod):
+        return None
+    try:
+        return getattr(importlib.import_module(mod), name, None)
+    except ImportError as exc:
+        raise PluginError(f"{what}: cannot load {spec!r}: {exc}") from None
+
+
 def load_callable(spec: str, what: str):
     """The callable named ``module:function``; one line naming ``what`` when refused or missing."""
     mod, _, fn = str(spec).partition(":")
-    if not (mod.startswith(OWN_PREFIX) or allowed()):
+    if not (_own(mod) or allowed()):
         raise PluginError(f"{what}: {spec!r} is code from outside ricedem and is not run by default; if you "
                           f"trust this scene file, pass --allow-plugins or set {ENV}=1")
     try:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .engine import InstabilityError, Simulation
-from .plugins import PluginError, load_callable
+from .plugins import PluginError, builtin_hook, load_callable
 from .output import VtkWriter, write_particles_csv, write_state_csv, write_summary
 from .scene import Scene, SceneError
 
@@ -30,7 +30,10 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
         raise SceneError(f"{scene.fname}: simulation.duration: must be > 0 (or give --duration)")
     ck_every = float(sim_cfg["checkpoint_every"] if checkpoint_every is None else checkpoint_every)
     for o in d["observers"]:
-        check = _observer_check_run(o["factory"])
+        try:
+            check = builtin_hook(o["factory"], "check_run", f"{scene.fname}: observers")
+        except PluginError as exc:
+            raise SceneError(str(exc)) from None
         why = check(d, total) if check is not None else None
         if why:
             raise SceneError(f"{scene.fname}: observers: {why}")
@@ -112,15 +115,6 @@ def _check_writable(out: Path) -> None:
         probe.unlink()
     except OSError as exc:
         raise SceneError(f"--out {out}: cannot write there ({exc.strerror or exc}); choose another --out") from None
-
-
-def _observer_check_run(factory: str):
-    """The ``check_run(scene_data, duration)`` of a built-in observer's module, or None."""
-    mod = factory.partition(":")[0]
-    if not mod.startswith("ricedem."):
-        return None
-    import importlib
-    return getattr(importlib.import_module(mod), "check_run", None)
 
 
 def _rpm(d):

@@ -124,14 +124,18 @@ def mill_dimensions(scene_data: dict) -> MillDimensions:
     return MillDimensions.from_params(merged)
 
 
+def driven_walls(scene_data: dict) -> list[dict]:
+    """The scene's driven rotating walls (shaft, ribs, screw): the one place that decides it here."""
+    return [w for w in scene_data.get("walls", [])
+            if (w.get("motion") or {}).get("type") == "rotate" and w["motion"].get("driven", True)]
+
+
 def shaft_motion(scene_data: dict) -> tuple[float, float]:
     """(start time, rpm) of the driven rotating walls (shaft, ribs, screw)."""
     starts, rpms = set(), set()
-    for w in scene_data.get("walls", []):
-        m = w.get("motion") or {}
-        if m.get("type") == "rotate" and m.get("driven", True):
-            starts.add(float(m.get("start", 0.0)))
-            rpms.add(float(m.get("rpm", 0.0)))
+    for w in driven_walls(scene_data):
+        starts.add(float(w["motion"].get("start", 0.0)))
+        rpms.add(float(w["motion"].get("rpm", 0.0)))
     if not starts:
         raise ValueError("mill scene: no rotating wall (walls.*.motion.type = 'rotate'): nothing drives the mill")
     if len(starts) > 1 or len(rpms) > 1:
@@ -166,6 +170,7 @@ class MillObserver:
             self.layout = slot_layout(tpl.offsets, tpl.radii)
         self.wall_type = wall_types(parts)
         self.profile_exact: list = []           # (t, (slots, 4) cumulative J) at the timeseries times
+        self._slots_step, self._slots_all = None, None   # slot of every sphere, for one step
         self.stats = ContactStatistics(
             self.regions, parts, n_bodies, sim.dt, region_volume=vols,
             particle_volume=self.particle_volume, k=float(p["archard_k"]), h=float(p["hardness"]),
@@ -192,22 +197,22 @@ class MillObserver:
     @staticmethod
     def _driven_parts(sim, scene_data) -> dict:
         """{part: [wall indices]} of the driven rotating walls (shaft, screw, ribs)."""
+        names = {w.get("name") for w in driven_walls(scene_data)}
         out: dict = {}
-        by_name = {w.get("name"): w for w in scene_data.get("walls", [])}
         for w in sim.walls:
-            m = (by_name.get(w.name) or {}).get("motion") or {}
-            if m.get("type") == "rotate" and m.get("driven", True):
+            if w.name in names:
                 out.setdefault(w.part, []).append(w.index)
         return out
 
     @staticmethod
     def _shaft_axis(scene_data):
-        for w in scene_data.get("walls", []):
-            m = w.get("motion") or {}
-            if m.get("type") == "rotate" and m.get("driven", True):
-                ax = np.asarray(m.get("axis", [0.0, 0.0, 1.0]), np.float64)
-                return (np.asarray(m.get("point", [0.0, 0.0, 0.0]), np.float64), ax / np.linalg.norm(ax))
-        return None
+        """(point, unit direction) of the driven walls' rotation axis, or None."""
+        walls = driven_walls(scene_data)
+        if not walls:
+            return None
+        m = walls[0]["motion"]
+        ax = np.asarray(m.get("axis", [0.0, 0.0, 1.0]), np.float64)
+        return np.asarray(m.get("point", [0.0, 0.0, 0.0]), np.float64), ax / np.linalg.norm(ax)
 
     def _region_volumes(self) -> np.ndarray:
         d = self.dims
@@ -293,7 +298,7 @@ class MillObserver:
 
     def _slots(self, sim) -> np.ndarray:
         """Slot of every sphere (by the engine's sphere index), once per step."""
-        if getattr(self, "_slots_step", None) != sim.step_count:
+        if self._slots_step != sim.step_count:
             self._slots_all = self.layout.slots_of(sim.spheres.offset)
             self._slots_step = sim.step_count
         return self._slots_all

@@ -294,15 +294,11 @@ def _check_observer_params(ctx: _Ctx, p: str, factory: str, params: dict, data: 
     """A built-in observer's parameters are checked as the scene loads (its module's
     ``check_params``), so that a wrong value fails in a line before any state is loaded.
     Factories from outside ricedem are not imported here."""
-    mod_name = factory.partition(":")[0]
-    if not mod_name.startswith("ricedem."):
-        return
-    import importlib
+    from ..plugins import PluginError, builtin_hook
     try:
-        mod = importlib.import_module(mod_name)
-    except ImportError as exc:
-        ctx.err(f"{p}.factory", f"cannot load {factory!r}: {exc}")
-    check = getattr(mod, "check_params", None)
+        check = builtin_hook(factory, "check_params", f"{p}.factory")
+    except PluginError as exc:
+        raise SceneError(f"{ctx.fname}: {exc}") from None
     if check is None:
         return
     for key, msg in check(params, data):
