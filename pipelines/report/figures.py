@@ -267,12 +267,9 @@ def wear_profile(rows, summary=None):
     area = None
     if {"segment_lo_rel", "segment_hi_rel"} <= set(rows):
         # the share of the surface each sphere's segment holds on a 6.6 x 2.2 mm spheroid
-        from scipy.integrate import quad
-        a, b = 1.0, 2.2 / 6.6
-        e = np.sqrt(1 - b * b)
-        f = [quad(lambda u: 2 * np.pi * b * np.sqrt(1 - e * e * u * u), lo, hi)[0]
-             for lo, hi in zip(rows["segment_lo_rel"], rows["segment_hi_rel"])]
-        area = np.asarray(f) / np.sum(f)
+        from ..wear import zone_area
+        f = zone_area(3.3, 1.1, np.asarray(rows["segment_lo_rel"], float), np.asarray(rows["segment_hi_rel"], float))
+        area = f / f.sum()
         ax.plot(x, area, "k_", ms=28, mew=2, label="share of the surface (uniform wear)")
     ax.set_xlabel("sphere centre along the grain's long axis (fraction of the half-length)")
     ax.set_ylabel("share of the grain's wear")

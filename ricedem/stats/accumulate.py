@@ -189,8 +189,7 @@ class ContactStatistics:
                               None if slot_j is None else np.asarray(slot_j)[in_ch], pp)
         if grain_pos is not None:
             greg = self.regions.index(np.asarray(grain_pos, dtype=np.float64))
-            self._grains_in.append(np.bincount(greg[greg >= 0], minlength=self.regions.n)[: self.regions.n]
-                                   .astype(np.float64))
+            self._grains_in.append(self.regions.counts(greg).astype(np.float64))
             self._grains_t.append(float(t))
             if grain_ids is not None:
                 ids = np.asarray(grain_ids, dtype=np.int64)[greg >= 0]
@@ -295,10 +294,9 @@ class ContactStatistics:
             out["torque_N_m"] = dict(zip(names, map(float, tq)))
             out["torque_N_m_err"] = dict(zip(names, map(float, tq_err)))
         if self.screen_map is not None:
-            scr = [c["screen"] for c in chunks if "screen" in c]
-            out["screen_force_N"] = (np.sum(scr, axis=0) if scr else np.zeros(self.screen_map.shape)) / ns
+            out["screen_force_N"] = np.sum([c["screen"] for c in chunks], axis=0) / ns
         if self.n_slots:
-            out["wear_profile_m3_s"] = np.sum([c["profile"] for c in chunks if "profile" in c], axis=0) / ns
+            out["wear_profile_m3_s"] = np.sum([c["profile"] for c in chunks], axis=0) / ns
         sel = [g for g, tg in zip(self._grains_in, self._grains_t) if tg >= t0]
         if sel:
             gcount = np.stack(sel)
@@ -319,7 +317,7 @@ class ContactStatistics:
     def _chunk_series(self, chunks, key, scale):
         """(chunks, grains) array of a per-chunk per-grain sum over the full-length chunks;
         ``scale`` multiplies (rate sums -> volumes), ``None`` divides by the chunk's samples."""
-        full = [c for c in chunks if c.get("n", self.chunk_samples) == self.chunk_samples and key in c]
+        full = [c for c in chunks if c["n"] == self.chunk_samples]
         if not full:
             return np.zeros((0, self.n_grains))
         a = np.stack([c[key] for c in full])

@@ -95,5 +95,8 @@ class Regions:
 
     def count_per_region(self, points: np.ndarray) -> np.ndarray:
         """Number of points in each region, shape (n,)."""
-        idx = self.index(points)
+        return self.counts(self.index(points))
+
+    def counts(self, idx: np.ndarray) -> np.ndarray:
+        """Number of entries of each region in an :meth:`index` result, shape (n,)."""
         return np.bincount(idx[idx >= 0], minlength=self.n)[: self.n]
