@@ -1,4 +1,4 @@
-"""Wall geometry: triangle meshes (STL in and out) and small helpers.
+"""Wall geometry: triangle meshes (STL in and out, by meshio) and small helpers.
 
 A `TriMesh` holds welded vertices (shared between faces), so the contact code can tell a
 shared edge or vertex from two different ones (needed to avoid double-counting contacts).
@@ -6,9 +6,11 @@ shared edge or vertex from two different ones (needed to avoid double-counting c
 from __future__ import annotations
 
 import math
-import struct
+import tempfile
+import warnings
 from pathlib import Path
 
+import meshio
 import numpy as np
 
 __all__ = ["TriMesh", "rotation_matrix"]
@@ -114,61 +116,51 @@ class TriMesh:
         remap[used] = np.arange(len(used))
         return TriMesh(nv[used], remap[f], self.name)
 
-    # ----------------------------------------------------------------- STL I/O
+    # ----------------------------------------------------------------- STL I/O (meshio)
     def to_stl(self, path, binary: bool = False) -> None:
-        path = Path(path)
-        n = self.normals
-        p = self.vertices[self.faces]
-        if binary:
-            with open(path, "wb") as fh:
-                fh.write(b"ricedem".ljust(80, b" "))
-                fh.write(struct.pack("<I", len(self.faces)))
-                rec = np.zeros(len(self.faces), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
-                rec["n"] = n
-                rec["v"] = p
-                fh.write(rec.tobytes())
-            return
-        name = self.name or "mesh"
-        lines = [f"solid {name}"]
-        for k in range(len(self.faces)):
-            lines.append(" facet normal %.9e %.9e %.9e" % tuple(n[k]))
-            lines.append("  outer loop")
-            for q in range(3):
-                lines.append("   vertex %.12e %.12e %.12e" % tuple(p[k, q]))
-            lines.append("  endloop")
-            lines.append(" endfacet")
-        lines.append(f"endsolid {name}")
-        path.write_text("\n".join(lines) + "\n")
+        """Write an STL file (ASCII by default: LIGGGHTS reads that; `binary=True` for the
+        little-endian binary form, float32). Facet normals from the counter-clockwise winding.
+        ASCII coordinates carry 13 significant digits (%.12e): a grid built by np.linspace
+        reads back on its decimal values (0.005, not 0.005000000000000001), so a point on a
+        shared edge stays exactly on it."""
+        v = self.vertices if binary else np.char.mod("%.12e", self.vertices).astype(np.float64)
+        mesh = meshio.Mesh(v, [meshio.CellBlock("triangle", self.faces)],
+                           cell_data={"facet_normals": [self.normals]})
+        meshio.write(path, mesh, file_format="stl", binary=bool(binary))
 
     @classmethod
     def from_stl(cls, path, name: str | None = None) -> "TriMesh":
+        """Read an ASCII or binary STL file; duplicate vertices are welded."""
         path = Path(path)
-        data = path.read_bytes()
         if name is None:
             name = path.stem
-        tris = None
-        if len(data) >= 84:
-            n = struct.unpack("<I", data[80:84])[0]
-            if 84 + 50 * n == len(data):
-                rec = np.frombuffer(data, dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")],
-                                    count=n, offset=84)
-                tris = rec["v"].astype(np.float64)
-        if tris is None:
-            try:
-                text = data.decode("ascii", errors="strict")
-            except UnicodeDecodeError as exc:
-                raise ValueError(f"{path}: not an ASCII or binary STL file") from exc
-            vals = []
-            for line in text.splitlines():
-                s = line.strip()
-                if s.startswith("vertex"):
-                    parts = s.split()
-                    if len(parts) != 4:
-                        raise ValueError(f"{path}: bad vertex line {s!r}")
-                    vals.append([float(parts[1]), float(parts[2]), float(parts[3])])
-            if len(vals) % 3 != 0 or not vals:
-                raise ValueError(f"{path}: STL has no complete triangles")
-            tris = np.asarray(vals, dtype=np.float64).reshape(-1, 3, 3)
-        v = tris.reshape(-1, 3)
-        f = np.arange(len(v), dtype=np.int64).reshape(-1, 3)
-        return cls(v, f, name).welded()
+        try:
+            mesh = _read_stl(path)
+        except OSError:
+            raise
+        except Exception as exc:        # meshio raises ReadError, ValueError, IndexError... on a bad file
+            raise ValueError(f"{path}: not an ASCII or binary STL file ({exc})") from None
+        tri = mesh.cells_dict.get("triangle")
+        if tri is None or len(tri) == 0:
+            raise ValueError(f"{path}: STL has no complete triangles")
+        return cls(np.asarray(mesh.points, dtype=np.float64), tri, name).welded()
+
+
+def _read_stl(path: Path):
+    with warnings.catch_warnings(), np.errstate(over="ignore"):
+        # meshio tests the binary form first by the header's triangle count; on an ASCII file
+        # that count is text and may overflow
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return meshio.read(path, file_format="stl")
+        except ValueError:
+            data = path.read_bytes()
+            lines = data.splitlines()
+            kept = [ln for ln in lines if ln.strip()]
+            if len(kept) == len(lines) or b"\0" in data:
+                raise
+        # meshio's ASCII reader takes a trailing blank line for a data row: read it without
+        with tempfile.TemporaryDirectory() as tmp:
+            clean = Path(tmp) / "mesh.stl"
+            clean.write_bytes(b"\n".join(kept) + b"\n")
+            return meshio.read(clean, file_format="stl")

@@ -1,0 +1,17 @@
+"""The engine part of a run's `summary.json`: what ran, how long, how fast."""
+from __future__ import annotations
+
+from ricemill.version import package_version
+
+
+def run_summary(sim) -> dict:
+    """Scene, time step, steps, simulated and wall time, throughput, sizes, effects, Rayleigh
+    ratio, list rebuilds, contacts and threads of a Simulation."""
+    pss = sim.n_active * sim.step_count / sim.wall_clock if sim.wall_clock > 0 else 0.0
+    return {"format_version": 1, "ricemill_version": package_version(), "scene": sim.scene.name,
+            "dt": sim.dt, "steps": sim.step_count, "simulated_s": sim.t,
+            "wall_s": sim.wall_clock, "particle_steps_per_s": pss,
+            "n_particles": sim.n_active, "n_spheres": sim.n_spheres_active,
+            "effects": sim.effects, "rayleigh_time_s": sim.t_rayleigh,
+            "dt_over_rayleigh": sim.dt / sim.t_rayleigh, "neighbour_rebuilds": sim.n_rebuilds,
+            "n_contacts": sim.n_contacts(), "threads": sim.threads}
