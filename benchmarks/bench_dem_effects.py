@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ricemill.progress import say, track
+
 SETS = [
     ("hertz", ["hertz", "gravity"]),
     ("+ tangential (hertz_mindlin)", ["hertz_mindlin", "gravity"]),
@@ -66,7 +68,7 @@ def time_effects(n, steps, threads, settle=1500, reps=3):
     from ricedem import Simulation
     rows = []
     state = None
-    for label, eff in SETS:
+    for label, eff in track(SETS, desc="effect sets", unit="sets"):
         sim = Simulation(bed_scene(n, eff), threads=threads)
         if state is None:
             sim.step(settle)
@@ -79,7 +81,7 @@ def time_effects(n, steps, threads, settle=1500, reps=3):
             sim.restore(frozen)
             t0 = time.perf_counter()
             for _ in range(steps):
-                sim._forces()
+                sim.compute_forces()
             best_f = min(best_f, (time.perf_counter() - t0) / steps)
             sim.restore(frozen)
             t0 = time.perf_counter()
@@ -142,10 +144,10 @@ def main(argv=None):
               f"{r['ns_per_particle_step']:17.1f} {r['contacts']:8d}")
     comp = []
     if a.compile:
-        for label, eff in (SETS[0], SETS[-1]):
+        for label, eff in track((SETS[0], SETS[-1]), desc="compile cost", unit="sets"):
             cold, warm = compile_cost(eff)
             comp.append({"effects": label, "first_call_cold_s": cold, "first_call_cached_s": warm})
-            print(f"compile {label:28s} cold {cold:6.1f} s   cached {warm:5.2f} s")
+            say(f"compile {label:28s} cold {cold:6.1f} s   cached {warm:5.2f} s")
     if a.json:
         Path(a.json).write_text(json.dumps({"rows": rows, "compile": comp}, indent=2))
 

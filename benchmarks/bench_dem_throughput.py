@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ricemill.progress import track
+
 PEER = Path(__file__).resolve().parents[1].parent / "shared" / "peers" / "liggghts"
 if not PEER.exists():
     PEER = Path("/work/shared/peers/liggghts")
@@ -215,7 +217,7 @@ def time_run(sim, steps, spinup, rpm=600.0):
         if w.get("motion"):
             w["motion"]["start"] = sim.t
             w["motion"]["rpm"] = rpm
-    sim._update_walls(sim.t)
+    sim.update_walls(sim.t)
     sim.step(spinup)
     t0 = time.perf_counter()
     sim.step(steps)
@@ -233,7 +235,7 @@ def bench_spheres(n, threads, steps, spinup, settle, workdir, data=None):
     sim0.step(0 if data else settle)                     # settle once, rotor at rest
     settle_wall = time.perf_counter() - t0
     state = sim0.snapshot()
-    for th in threads:
+    for th in track(threads, desc=f"drum of {n} spheres", unit="thread counts"):
         sim = Simulation(sc, threads=th)
         sim.restore(state)
         psps, wall, z = time_run(sim, steps, spinup)
@@ -254,7 +256,7 @@ def bench_clumps(n_grains, threads, steps, spinup, settle, workdir):
     sim0.step(settle)
     state = sim0.snapshot()
     out = []
-    for th in threads:
+    for th in track(threads, desc=f"drum of {n_grains} grains", unit="thread counts"):
         sim = Simulation(sc, threads=th)
         sim.restore(state)
         sim.active[:] = state["active"]
@@ -321,7 +323,7 @@ def memory_per_million(n=200000, clumps=False):
         raw["particles"] = [{"material": "rice", "radius": RP, "position": q.tolist()} for q in P]
     sim = Simulation(scene_from_dict(raw, name="mem"))
     sim.step(2)
-    sim._force_rebuild = True
+    sim.force_rebuild = True
     sim.step(1)                      # a second rebuild fills the other half of the list pools
     total = engine_bytes(sim)
     S = sim.S

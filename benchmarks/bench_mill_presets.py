@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 from ricedem.mill.sweep import read_summary, run_one
+from ricemill.progress import say, track
 
 PRESETS = ["warm-fast", "quick", "warm", "small-hopper", "fast-dt", "paper"]
 
@@ -85,7 +86,7 @@ def main(argv=None) -> int:
         return 0
     out = Path(a.out)
     rows = []
-    for p in a.presets:
+    for p in track(a.presets, desc="presets", unit="runs"):
         d = out / p
         if a.reuse and (d / "summary.json").exists():
             s = read_summary(d)
@@ -93,7 +94,7 @@ def main(argv=None) -> int:
         else:
             t0 = time.time()
             s = run_one(a.rpm, d, a.scene, p, a.sets, threads=os.cpu_count() or 1,
-                        log=lambda m: print(m, file=sys.stderr))
+                        log=lambda m: say(m, file=sys.stderr))
             wall = time.time() - t0
             s["wall_s_total"] = wall
             (d / "summary.json").write_text(json.dumps(s, indent=2))

@@ -12,7 +12,6 @@ a fit cannot).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -26,32 +25,23 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ricedem import contract
+from ricedem.stats.fit import fit_line
+from ricemill.version import package_version
+
 from .errors import InputError
 
 SUPPORTED_FORMAT_VERSIONS = (1,)
 DEFAULT_SCENE = "vertical-mill"
+# what a run folder without summary["constants"] used: the seed's K and breakage speed
 K_SEED = 0.04
 BREAKAGE_SPEED = 10.0
-RUN_FILES = {
-    "regions.csv": ("region", "contact_type", "contact_number", "mean_normal_force_N",
-                    "mean_sliding_distance_m", "abrasion_rate_g_s"),
-    "porosity.csv": ("region", "porosity"),
-    "timeseries.csv": ("t", "mean_speed_m_s", "n_contacts"),
-    "velocity_pdf.csv": ("v_m_s", "density"),
-    "grain_wear.csv": ("grain", "volume_rate_m3_s"),
-}
-OPTIONAL_FILES = {
-    "wear_profile.csv": ("slot", "segment_lo_rel", "segment_hi_rel", "pp_m3_s", "pr_m3_s", "ps_m3_s",
-                         "total_m3_s"),
-    "grain_wear_convergence.csv": ("window_s", "cv_measured", "cv_model"),
-    "screen_pressure.csv": ("face", "strip", "z_lo_m", "z_hi_m", "area_m2", "mean_normal_force_N", "pressure_Pa"),
-}
+RUN_FILES = contract.RUN_FILES
+OPTIONAL_FILES = {k: v for k, v in contract.OPTIONAL_FILES.items() if k != "regions_err.csv"}
 # what a preset's numbers are for, for run folders whose summary.json has no `fidelity_purpose`
 KNOWN_PURPOSES = {"paper": "reference", "warm": "numbers", "warm-fast": "numbers", "fast-dt": "numbers",
                   "quick": "trends", "small-hopper": "trends", "smoke": "wiring-check"}
 ASSESSED_PURPOSES = ("reference", "numbers", None)
-_ERR_KEYS = ("abrasion_rate_g_s_err", "abrasion_rate_err_g_s", "abrasion_rate_uncertainty_g_s",
-             "abrasion_rate_sem_g_s", "abrasion_rate_std_g_s", "abrasion_rate_sd_g_s")
 _FIX = "pass the --out folder of `ricedem simulate` or `ricedem sweep`"
 
 
@@ -114,47 +104,37 @@ class DemRun:
 
     @property
     def rate(self) -> dict:
-        return {k: float(v) for k, v in self.summary["abrasion_rate_g_s"].items() if _num(v)}
+        return {k: float(v) for k, v in self.summary[contract.RATE].items() if _num(v)}
 
     @property
     def rate_err(self) -> dict:
-        """One standard error per rate (total, pp, pr, ps) where the run gives one."""
-        s = self.summary
-        cand = [s.get(k) for k in _ERR_KEYS]
-        unc = s.get("uncertainties") or s.get("uncertainty") or {}
-        if isinstance(unc, dict):
-            cand.append(unc.get("abrasion_rate_g_s"))
-        for c in cand:
-            if isinstance(c, dict):
-                return {k: float(v) for k, v in c.items() if _num(v)}
-            if _num(c):
-                return {"total": float(c)}
-        return {}
+        """One standard error per rate (total, pp, pr, ps)."""
+        err = self.summary.get(contract.RATE_ERR) or {}
+        return {k: float(v) for k, v in err.items() if _num(v)}
+
+    def constant(self, key: str, default: float) -> float:
+        """A physical constant the run used (summary.json `constants`), else `default`."""
+        v = (self.summary.get(contract.CONSTANTS) or {}).get(key)
+        return float(v) if _num(v) else default
 
     @property
     def k_archard(self) -> float:
-        s = self.summary
-        for key in ("archard_K", "K", "wear_coefficient"):
-            if _num(s.get(key)):
-                return float(s[key])
-        arch = s.get("archard")
-        if isinstance(arch, dict) and _num(arch.get("K")):
-            return float(arch["K"])
-        return K_SEED
+        return self.constant(contract.ARCHARD_K, K_SEED)
 
-    def impact_counts(self) -> tuple[float | None, float | None]:
+    @property
+    def breakage_speed(self) -> float:
+        return self.constant(contract.BREAKAGE_SPEED_M_S, BREAKAGE_SPEED)
+
+    def impact_counts(self) -> tuple[float | None, float | None, str]:
+        """(share above the breakage speed, how many were counted, of what): the impacts (|vn|
+        at each contact's first step, the seed's Fig. 4) where the run counted them, else the
+        time-sampled contacts (which weight a contact by how long it lasts)."""
         s = self.summary
-        share = None
-        for key in ("share_contacts_above_breakage", "share_above_breakage", "impact_share", "share_above_10_m_s", "breakage_share"):
-            if _num(s.get(key)):
-                share = float(s[key])
-                break
-        n = None
-        for key in ("n_contacts_sampled", "n_velocity_samples", "velocity_samples"):
-            if _num(s.get(key)):
-                n = float(s[key])
-                break
-        return share, n
+        share, n = s.get(contract.IMPACT_SHARE_ABOVE_BREAKAGE), s.get(contract.N_IMPACTS_SAMPLED)
+        if _num(share) and _num(n) and n > 0:
+            return float(share), float(n), "impacts"
+        share, n = s.get(contract.SHARE_ABOVE_BREAKAGE), s.get(contract.N_CONTACTS_SAMPLED)
+        return (float(share) if _num(share) else None), (float(n) if _num(n) else None), "contacts"
 
 
 @dataclass
@@ -192,43 +172,6 @@ class DemSet:
             return float(f.predict(rpm)), sd, f"Eq. (7) fitted to {len(self.runs)} runs, at {rpm:g} rpm"
         return near.rate["total"], near.rate_err.get("total"), \
             f"only DEM run, at {near.rpm:g} rpm (the experiment ran at {rpm:g} rpm)"
-
-
-@dataclass(frozen=True)
-class LineFit:
-    p1: float
-    p2: float
-    r2: float
-    cov: tuple
-
-    def predict(self, n):
-        return self.p1 * np.asarray(n, dtype=float) + self.p2
-
-
-def fit_line(x, y, sigma=None) -> LineFit:
-    """Least-squares ``y = p1 x + p2`` (weighted when ``sigma`` is given) with R^2 and covariance."""
-    try:  # the DEM's own fit, so report and sweep.json agree
-        from ricedem.stats.fit import fit_line as _fl
-        f = _fl(x, y, sigma)
-        return LineFit(f.p1, f.p2, f.r2, f.cov)
-    except ImportError:
-        pass
-    x = np.asarray(x, float)
-    y = np.asarray(y, float)
-    a = np.column_stack([x, np.ones_like(x)])
-    w = np.ones_like(x) if sigma is None else 1.0 / np.asarray(sigma, float) ** 2
-    cov0 = np.linalg.inv(a.T @ (a * w[:, None]))
-    p = cov0 @ ((a * w[:, None]).T @ y)
-    res = y - a @ p
-    ss_tot = float(((y - y.mean()) ** 2).sum())
-    r2 = 1 - float(res @ res) / ss_tot if ss_tot > 0 else float("nan")
-    if sigma is not None:
-        cov = cov0
-    elif len(x) > 2:
-        cov = cov0 * float(res @ res) / (len(x) - 2)
-    else:
-        cov = np.full((2, 2), np.nan)
-    return LineFit(float(p[0]), float(p[1]), r2, tuple(map(tuple, cov.tolist())))
 
 
 def _wall(v) -> str:
@@ -304,7 +247,7 @@ def check_run_dir(path: Path, what: str = "--dem") -> dict:
         why = str(s.get("error") or "").splitlines()[0][:160] if s.get("error") else ""
         raise InputError(f"{what} {summ}: the run did not finish (status {status}{': ' + why if why else ''}); "
                          "rerun it (a smaller --set simulation.dt helps an unstable run)")
-    rate = s.get("abrasion_rate_g_s")
+    rate = s.get(contract.RATE)
     if not isinstance(rate, dict) or not _num(rate.get("total")):
         raise InputError(f"{what} {summ}: no abrasion_rate_g_s.total, so not a mill run; "
                          "simulate the vertical-mill scene")
@@ -384,24 +327,14 @@ def load_dem(paths, source: str | None = None) -> DemSet:
 
 # ------------------------------------------------------------ default run
 
-def _scene_fingerprint(scene: str) -> str:
-    h = hashlib.sha256(scene.encode())
-    try:
-        import ricedem
-        root = Path(ricedem.__file__).parent
-        for f in sorted(root.rglob(f"{scene}*.toml")):
-            h.update(f.read_bytes())
-    except ImportError:
-        pass
-    return h.hexdigest()[:12]
+def _scene_fingerprint(scene: str, fidelity: str | None = None) -> str:
+    """The scene's own fingerprint (resolved values and the files it names)."""
+    from ricedem.scene import load_scene
+    return load_scene(scene, fidelity=fidelity).fingerprint()
 
 
 def ricemill_version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("ricemill")
-    except Exception:
-        return "unknown"
+    return package_version()
 
 
 def default_cache_root() -> Path:
@@ -423,7 +356,7 @@ DEFAULT_TIMEOUT_S = 1800.0
 def cache_dir_for(cache_root: Path, scene: str = DEFAULT_SCENE, fidelity: str | None = DEFAULT_FIDELITY,
                   rpm: float | None = None) -> Path:
     tag = (f"-{fidelity}" if fidelity else "") + (f"-{rpm:g}rpm" if rpm is not None else "")
-    return Path(cache_root) / "dem" / f"{scene}{tag}-v{ricemill_version()}-{_scene_fingerprint(scene)}"
+    return Path(cache_root) / "dem" / f"{scene}{tag}-v{ricemill_version()}-{_scene_fingerprint(scene, fidelity)}"
 
 
 def ricedem_command() -> list[str]:

@@ -21,10 +21,12 @@ Definitions (also in ``docs/verdict.md``):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+
+from ricemill.jsonutil import to_jsonable
 
 from . import wear as wear_mod
 
@@ -311,8 +313,11 @@ def kde_peaks(x: np.ndarray, grid: Grid, h: float, min_share: float = SECOND_MOD
 
 # ---------------------------------------------------------------------- DEM
 
-def impact_share(v, density, share_above=None, n_sampled=None, threshold: float = 10.0) -> Estimate:
-    """Share of DEM contacts whose relative normal velocity exceeds ``threshold``.
+def impact_share(v, density, share_above=None, n_sampled=None, threshold: float = 10.0,
+                 what: str = "contacts") -> Estimate:
+    """Share of DEM contacts whose relative normal velocity exceeds ``threshold``; ``what`` names
+    the population counted: "impacts" (|vn| at each contact's first step) or "contacts" (all
+    contacts, time-sampled).
 
     When the DEM counted the share exactly (``share_above`` with the number of
     sampled contacts) that count is used, with a Wilson 95 % interval
@@ -322,7 +327,8 @@ def impact_share(v, density, share_above=None, n_sampled=None, threshold: float 
     if share_above is not None and n_sampled:
         n = int(n_sampled)
         p, lo, hi = wilson(int(round(float(share_above) * n)), n)
-        return Estimate(float(share_above), lo, hi, "", f"count of {n} sampled contacts, Wilson 95%")
+        label = "impacts (first contact steps)" if what == "impacts" else "time-sampled contacts"
+        return Estimate(float(share_above), lo, hi, "", f"count of {n} {label}, Wilson 95%")
     v = np.asarray(v, float)
     f = np.asarray(density, float)
     if v.size < 2:
@@ -401,36 +407,17 @@ class WearInputs:
     window_s: float | None = None       # the DEM's averaging window, s
 
 
-@dataclass
-class Evidence:
-    sizes: dict = field(default_factory=dict)
-    prediction: dict | None = None
-    dem: dict | None = None
-    archard: dict | None = None
-
-    def to_dict(self) -> dict:
-        return _jsonable(asdict(self))
-
-
-def _jsonable(o):
+def _estimate_hook(o):
     if isinstance(o, Estimate):
         return o.to_dict()
-    if isinstance(o, dict):
-        if set(o) >= {"value", "lo", "hi", "unit", "method"}:
-            return Estimate(**{k: o[k] for k in ("value", "lo", "hi", "unit", "method")}).to_dict()
-        return {k: _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return [_jsonable(v) for v in o.tolist()]
-    if isinstance(o, (np.floating, float)):
-        v = float(o)
-        return v if math.isfinite(v) else None
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
+    if isinstance(o, dict) and set(o) >= {"value", "lo", "hi", "unit", "method"}:
+        return Estimate(**{k: o[k] for k in ("value", "lo", "hi", "unit", "method")}).to_dict()
     return o
+
+
+def jsonable(o):
+    """`o` as plain JSON values, with every Estimate (or Estimate-shaped dict) in its own form."""
+    return to_jsonable(o, _estimate_hook)
 
 
 def size_evidence(inp: SizeInputs) -> tuple[dict, dict]:

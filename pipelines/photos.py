@@ -9,8 +9,6 @@ that runs before any long work.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -116,32 +114,14 @@ def measure_set(path: Path, label: str, option: str, out_dir: Path, *, metric: s
     """Measure the photos in ``path`` into ``out_dir`` with ricepsd and read the result."""
     images = list_images(path)
     out_dir.mkdir(parents=True, exist_ok=True)
+    from ricepsd import measure_images
     try:
-        import ricepsd
-        api = getattr(ricepsd, "measure_images", None)
-    except ImportError:
-        api = None
-    if api is not None:
-        try:
-            res = api([str(p) for p in images], out_dir=str(out_dir), ref_mm=ref_mm, mm_per_px=mm_per_px,
-                      metric=metric, bin_mm=bin_mm, jobs=jobs, overlays=True, progress=False)
-        except ValueError as exc:
-            raise InputError(f"{option} {path}: {str(exc).splitlines()[0]}") from None
-        kernels = res.kernels
-        if METRIC_COLUMN[metric] not in kernels.columns and len(kernels) == 0:
-            kernels = pd.DataFrame(columns=[METRIC_COLUMN[metric], "minor_mm", "image"])
-        return PhotoSet(label, path, "photos", kernels, res.images, dict(res.summary), metric, out_dir,
-                        _failed(res.images))
-    cmd = [sys.executable, "-c", "import sys; from ricepsd.cli import main; sys.exit(main())",
-           "measure", *map(str, images), "--out", str(out_dir), "--ref-mm", str(ref_mm),
-           "--metric", metric, "--bin-mm", str(bin_mm), "--jobs", str(jobs)]
-    if mm_per_px is not None:
-        cmd += ["--mm-per-px", str(mm_per_px)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode not in (0, 3) or not (out_dir / "kernels.csv").is_file():
-        last = [ln for ln in (proc.stderr or proc.stdout or "").splitlines() if ln.strip()]
-        why = last[-1].strip() if last else f"exit status {proc.returncode}"
-        raise InputError(f"{option} {path}: ricepsd could not measure the photos ({why[:200]})")
-    ps = read_table_set(out_dir, label, option, metric)
-    ps.kind, ps.path = "photos", path
-    return ps
+        res = measure_images([str(p) for p in images], out_dir=str(out_dir), ref_mm=ref_mm, mm_per_px=mm_per_px,
+                             metric=metric, bin_mm=bin_mm, jobs=jobs, overlays=True, progress=False)
+    except ValueError as exc:
+        raise InputError(f"{option} {path}: {str(exc).splitlines()[0]}") from None
+    kernels = res.kernels
+    if METRIC_COLUMN[metric] not in kernels.columns and len(kernels) == 0:
+        kernels = pd.DataFrame(columns=[METRIC_COLUMN[metric], "minor_mm", "image"])
+    return PhotoSet(label, path, "photos", kernels, res.images, dict(res.summary), metric, out_dir,
+                    _failed(res.images))

@@ -111,7 +111,8 @@ def write_dem_run(folder: Path, rpm: float = 1400.0, total_g_s: float | None = N
         "steady_state_s": 3.0, "abrasion_rate_g_s": rate,
         "abrasion_rate_err_g_s": {k: v * rel_err for k, v in rate.items()},
         "share_contacts_above_breakage": fast_share, "n_contacts_sampled": n_sampled,
-        "archard": {"K": 0.04, "H_Pa": 50e6, "rho_kg_m3": RHO_RICE}, "synthetic": True,
+        "constants": {"archard_K": 0.04, "hardness_Pa": 50e6, "grain_density_kg_m3": RHO_RICE,
+                      "breakage_speed_m_s": 10.0}, "synthetic": True,
         "fidelity": fidelity, "fidelity_purpose": purpose, "steady_state_reached": steady_reached,
         "averaging": {"t_from_s": 3.0, "t_to_s": 4.0, "n_samples": 1000, "n_blocks": 10}, "threads": 2,
     }

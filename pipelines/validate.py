@@ -133,10 +133,11 @@ def dem_evidence(ds: dem_mod.DemSet | None, reason: str, exp: exp_mod.Experiment
     if not ok:
         base.update(not_assessed_reason=why, impact_share=None, rate_how=None)
         return base, None, None
-    share, n = run.impact_counts()
+    share, n, kind = run.impact_counts()
     vp = run.velocity_pdf
-    imp = ev_mod.impact_share(vp["v_m_s"].to_numpy(), vp["density"].to_numpy(), share, n,
-                              dem_mod.BREAKAGE_SPEED)
+    col = "impact_density" if kind == "impacts" and "impact_density" in vp else "density"
+    imp = ev_mod.impact_share(vp["v_m_s"].to_numpy(), vp[col].to_numpy(), share, n, what=kind,
+                              threshold=run.breakage_speed)
     pred, pred_sd, how = ds.rate_at(exp.rpm)
     rng = np.random.default_rng(rng_seed + 2)
     arch = ev_mod.archard_comparison(pred, pred_sd, exp.rate_g_s, exp.rate_sd_g_s, run.k_archard, rng)
@@ -220,10 +221,10 @@ def run(o: Options, log=lambda m: print(m, file=sys.stderr)) -> dict:
                                inputs=inputs, versions=_versions())
     doc = verdict.to_dict()
     doc.update({
-        "evidence": ev_mod._jsonable({
+        "evidence": ev_mod.jsonable({
             "sizes": size_ev, "dem": dem_info, "archard": arch,
             "prediction": _strip_sizes(prediction)}),
-        "inputs": ev_mod._jsonable(inputs),
+        "inputs": ev_mod.jsonable(inputs),
         "versions": _versions(),
         "thresholds": {k: getattr(verdict_mod, k) for k in dir(verdict_mod) if k.isupper() and k != "RULE_IDS"
                        and isinstance(getattr(verdict_mod, k), (int, float, tuple))},
@@ -232,7 +233,7 @@ def run(o: Options, log=lambda m: print(m, file=sys.stderr)) -> dict:
         "report": "report.html",
         "figures": [p.name for p in paths["figures"]],
     })
-    doc = ev_mod._jsonable(doc)
+    doc = ev_mod.jsonable(doc)
     (out / "verdict.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
     paths["verdict"] = out / "verdict.json"
     log(f"ricemill: {verdict.dominant_mechanism} -> {paths['report']} ({time.time() - t0:.0f} s)")

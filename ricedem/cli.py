@@ -34,7 +34,9 @@ def _fail(msg, code=2):
               help="override a scene value, e.g. --set simulation.dt=1e-5 (repeatable)")
 @click.option("--fidelity", default=None, help="apply the scene's [fidelity.NAME] preset")
 @click.option("--resume", is_flag=True, help="continue from OUT/checkpoint.npz (same command line)")
-@click.option("--vtk-every", type=float, default=None, help="write a VTU frame every S seconds")
+@click.option("--vtk-every", type=float, default=None,
+              help="write a ParaView frame (vtk/*.vtu + .pvd) every S seconds of simulated time; "
+                   "0: none; default: the scene's [output] vtk_every")
 @click.option("--checkpoint-every", type=float, default=None, help="checkpoint interval (s)")
 @click.option("--force-dt", is_flag=True, help="accept a dt above the Rayleigh limit")
 @click.option("--threads", type=int, default=None, help="Numba threads (default: all cores)")
@@ -128,11 +130,10 @@ def save_state(run_dir, out):
 
 def _register_extra():
     """Commands that live in other modules (e.g. `sweep` from ricedem.mill) add themselves here."""
+    from .liggghts.cli import register
     from .mill.cli_sweep import sweep   # `ricedem sweep` (the mill's Eq. 7 speed sweep)
     main.add_command(sweep)
+    register(main)                      # `ricedem export liggghts`, `ricedem analyze liggghts`
 
 
 _register_extra()
-try:  # `ricedem export liggghts` / `ricedem analyze liggghts` (ricedem/liggghts, issue 6)
-    from .liggghts.cli import register as _register_liggghts; _register_liggghts(main)  # noqa: E702
-except ImportError: pass  # noqa: E701  an import failure there must not break the other commands

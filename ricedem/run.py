@@ -6,10 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ricemill.cores import CoreShare
+
 from .engine import InstabilityError, Simulation
 from .plugins import PluginError, builtin_hook, load_callable
+from .output.checkpoint import load_checkpoint, save_checkpoint
 from .output import VtkWriter, write_particles_csv, write_state_csv, write_summary
-from .scene import Scene, SceneError
+from .scene import Scene, SceneError, driven_walls
+from .stats.archard import MeshWear
 
 CHECKPOINT = "checkpoint.npz"
 
@@ -38,6 +42,8 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
         if why:
             raise SceneError(f"{scene.fname}: observers: {why}")
     vtk = float(d["output"]["vtk_every"] if vtk_every is None else vtk_every)
+    if not vtk >= 0:
+        raise SceneError(f"{scene.fname}: --vtk-every {vtk:g}: must be >= 0 (0: no frames)")
     (out / "scene_resolved.json").write_text(scene.to_json())
     sim = Simulation(scene, threads=threads)
     ck = out / CHECKPOINT
@@ -45,7 +51,7 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
         if not ck.exists():
             raise SceneError(f"--resume: no {CHECKPOINT} in {out}")
         try:
-            sim.load_checkpoint(ck)
+            load_checkpoint(sim, ck)
         except KeyError as exc:
             raise SceneError(f"--resume: {ck} does not match this scene (no {exc})") from None
         except ValueError as exc:
@@ -67,16 +73,26 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
         except ValueError as exc:       # a refused parameter or saved state: the message names it
             raise SceneError(str(exc)) from None
         sample_every = o["sample_every"]
-    writer = VtkWriter(out) if vtk > 0 else None
+    if observers:                      # the mesh frames' wear, at the observers' sampling
+        observers.insert(0, MeshWear(sample_every))
+    if vtk > 0:
+        vtk = max(vtk, sim.dt)          # an interval below one step: a frame every step
+    writer = VtkWriter(out, resume_t=sim.t if resume else None) if vtk > 0 else None
     if writer is not None:
         writer.meshes(sim)
         if sim.step_count == 0:
             writer.frame(sim)
     remaining = total - sim.t
+    share = CoreShare(cores=sim.threads) if threads is None and sim.threads > 1 else None
+    if share is not None:              # no --threads: share the cores with other runs (ricemill.cores)
+        share.__enter__()
+        sim.set_threads(share.threads())
+        sim.add_callback(lambda s: s.set_threads(share.threads()), every=50)
     try:
         if remaining > 0.5 * sim.dt:
             sim.run(remaining, observers=observers, sample_every=sample_every, progress=progress,
-                    checkpoint=ck if ck_every > 0 else None, checkpoint_every=ck_every,
+                    on_checkpoint=(lambda s: save_checkpoint(s, ck)) if ck_every > 0 else None,
+                    checkpoint_every=ck_every,
                     on_frame=writer.frame if writer else None, frame_every=vtk)
     except ValueError as exc:
         if isinstance(exc, SceneError):
@@ -94,15 +110,20 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
         write_summary(sim, out / "summary.json", {"status": "unstable", "error": str(exc),
                                                   "last_good_t": None if lg is None else float(lg["t"])})
         raise
+    finally:
+        if share is not None:
+            share.__exit__(None, None, None)
     if writer is not None:
+        if not writer.frames or writer.frames[-1][0] < sim.t - 0.5 * sim.dt:
+            writer.frame(sim)           # the end state, when the interval does not divide the run
         writer.close()
-    extra = {"status": "ok", "rpm": _rpm(d), "fidelity": d.get("fidelity"),
+    extra = {"status": "ok", "rpm": _rpm(d), "fidelity": d.get("fidelity"), "threads_shared": share is not None,
              "fidelity_purpose": d.get("fidelity_purpose"), "fidelity_accuracy": d.get("fidelity_accuracy")}
     for ob in observers:
         extra.update(getattr(ob, "summary_extra", {}) or {})
     write_particles_csv(sim, out / "particles_final.csv")
     if ck_every > 0:
-        sim.save_checkpoint(ck)
+        save_checkpoint(sim, ck)
     return write_summary(sim, out / "summary.json", extra)
 
 
@@ -118,8 +139,5 @@ def _check_writable(out: Path) -> None:
 
 
 def _rpm(d):
-    rot = [w["motion"]["rpm"] for w in d["walls"] if w.get("motion") and w["motion"]["type"] == "rotate"]
-    driven = [w["motion"]["rpm"] for w in d["walls"]
-              if w.get("motion") and w["motion"]["type"] == "rotate" and w["motion"].get("driven")]
-    v = driven or rot
-    return v[0] if v else None
+    w = driven_walls(d)
+    return w[0]["motion"]["rpm"] if w else None

@@ -1,4 +1,4 @@
-"""Engine: neighbour lists, kernels assembled from the scene's effects, integrator, run loop."""
+"""Engine: the run's state, neighbour lists, kernels assembled from the scene's effects, the loop."""
 from .errors import InstabilityError, TimeStepError
 from .simulation import ContactSample, Simulation, WallInfo
 

@@ -263,13 +263,16 @@ def scatter_plan(pstart, pj, cbound, tgt, hbase, hj, mark, slot):
 
 
 @njit(parallel=True, cache=True)
-def transfer_pairs(old_pstart, old_pj, old_hist, pstart, pj, hist, reset):
+def transfer_pairs(old_pstart, old_pj, old_hist, old_touch, pstart, pj, hist, touch, reset):
+    """Carry each pair's spring history and its `touch` flag (touching at the last step) from
+    the old lists to the new ones; new pairs and reset spheres start from zero."""
     S = pstart.shape[0] - 1
     for i in prange(S):
         for k in range(pstart[i], pstart[i + 1]):
             hist[k, 0] = 0.0
             hist[k, 1] = 0.0
             hist[k, 2] = 0.0
+            touch[k] = 0
             if reset[i] or reset[pj[k]]:
                 continue
             j = pj[k]
@@ -279,6 +282,7 @@ def transfer_pairs(old_pstart, old_pj, old_hist, pstart, pj, hist, reset):
                     hist[k, 0] = old_hist[q, 0]
                     hist[k, 1] = old_hist[q, 1]
                     hist[k, 2] = old_hist[q, 2]
+                    touch[k] = old_touch[q]
                     found = True
                     break
             if not found:
@@ -289,6 +293,7 @@ def transfer_pairs(old_pstart, old_pj, old_hist, pstart, pj, hist, reset):
                         hist[k, 0] = -old_hist[q, 0]
                         hist[k, 1] = -old_hist[q, 1]
                         hist[k, 2] = -old_hist[q, 2]
+                        touch[k] = old_touch[q]
                         break
 
 
@@ -509,8 +514,8 @@ def wall_candidates(fill, spos, srad, cell, wall_type, wall_geo, analytic_walls,
 
 
 @njit(parallel=True, cache=True)
-def transfer_walls(old_wstart, old_wall, old_elem, old_hist, old_side, wstart, wc_wall, wc_elem,
-                   whist, wside, reset):
+def transfer_walls(old_wstart, old_wall, old_elem, old_hist, old_side, old_touch, wstart, wc_wall,
+                   wc_elem, whist, wside, wtouch, reset):
     S = wstart.shape[0] - 1
     for s in prange(S):
         for k in range(wstart[s], wstart[s + 1]):
@@ -518,6 +523,7 @@ def transfer_walls(old_wstart, old_wall, old_elem, old_hist, old_side, wstart, w
             whist[k, 1] = 0.0
             whist[k, 2] = 0.0
             wside[k] = 0
+            wtouch[k] = 0
             if reset[s]:
                 continue
             for q in range(old_wstart[s], old_wstart[s + 1]):
@@ -526,6 +532,7 @@ def transfer_walls(old_wstart, old_wall, old_elem, old_hist, old_side, wstart, w
                     whist[k, 1] = old_hist[q, 1]
                     whist[k, 2] = old_hist[q, 2]
                     wside[k] = old_side[q]
+                    wtouch[k] = old_touch[q]
                     break
 
 

@@ -19,6 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ricemill.version import package_version
+
+from ..scene import driven_walls
+from .bodies import place_spheres, set_omega, sphere_counts
+
 FORMAT = 1
 
 
@@ -47,13 +52,8 @@ def geometry_fingerprint(scene_data: dict) -> str:
 
 
 def _meta(scene_data: dict, t: float, source: str, n_spheres) -> dict:
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        ver = version("ricemill")
-    except PackageNotFoundError:
-        ver = "unknown"
-    rpm = [w["motion"]["rpm"] for w in scene_data["walls"]
-           if w.get("motion") and w["motion"]["type"] == "rotate"]
+    ver = package_version()
+    rpm = [w["motion"]["rpm"] for w in driven_walls(scene_data)]
     return {"format": FORMAT, "ricemill_version": ver, "t": float(t), "source": source,
             "fidelity": scene_data.get("fidelity"), "rpm": rpm[0] if rpm else None,
             "dt": scene_data["simulation"]["dt"], "n_bodies": int(len(n_spheres)),
@@ -107,23 +107,13 @@ def state_from_run(run_dir, out_path) -> Path:
             for k in ("bpos", "bquat", "bvel", "bomega", "active"):
                 st[k] = st[k][o]
     t = float(st["t"])
-    n_spheres = _sphere_counts(data)
+    n_spheres = sphere_counts(data)
     if len(n_spheres) != len(st["bpos"]):
         raise StateFileError(f"{ck}: {len(st['bpos'])} bodies, but {sj} describes {len(n_spheres)}")
     meta = _meta(data, t, f"{run.resolve()} (checkpoint at t = {t:.6g} s)", n_spheres)
     return save_state(out_path, bpos=st["bpos"], bquat=st["bquat"], bvel=st["bvel"],
                       bomega=st["bomega"], active=st["active"], n_spheres=n_spheres,
                       angles=wall_angles(data["walls"], t, phase), meta=meta)
-
-
-def _sphere_counts(d: dict) -> np.ndarray:
-    """Spheres per body, in body order, as the engine lays them out (particles, then factories)."""
-    from .simulation import scene_template
-    tn = {t["name"]: scene_template(t).n_spheres for t in d["templates"]}
-    out = [tn[p["template"]] if p["template"] else 1 for p in d["particles"]]
-    for f in d["factories"]:
-        out += [tn[f["template"]]] * f["count"]
-    return np.asarray(out, np.int64)
 
 
 def read_state(path) -> dict:
@@ -183,7 +173,7 @@ def apply_state(sim, path) -> dict:
     sim.bT[:] = 0.0
     om = d["bomega"].astype(np.float64)
     for b in range(sim.B):
-        sim._set_omega(b, om[b])
-    sim._place_spheres()
-    sim._force_rebuild = True
+        set_omega(sim, b, om[b])
+    place_spheres(sim)
+    sim.force_rebuild = True
     return d["meta"]

@@ -334,9 +334,6 @@ def _steady(timeseries, shaft_start, p, detect, meta) -> dict:
 
 
 def _write_particles(path, a) -> None:
-    order = np.argsort(a[:, 0])
-    a = a[order]
-    with open(path, "w") as fh:
-        fh.write("id,x,y,z,vx,vy,vz,wx,wy,wz\n")
-        for row in a:
-            fh.write("%d," % (int(row[0]) - 1) + ",".join("%.10g" % x for x in row[4:13]) + "\n")
+    a = a[np.argsort(a[:, 0])]
+    np.savetxt(path, np.column_stack([a[:, 0] - 1, a[:, 4:13]]), fmt=["%d"] + ["%.10g"] * 9, delimiter=",",
+               header="id,x,y,z,vx,vy,vz,wx,wy,wz", comments="")

@@ -36,9 +36,12 @@ from pathlib import Path
 import numpy as np
 
 from ricemill.jsonutil import json_default
+from ricemill.version import package_version
 
 from ricedem.geometry import TriMesh
-from ricedem.particles import ellipsoid_template, sphere_template, spheres_template
+from ricedem.contact.effects import ROLL_EDEM_A, ROLL_NONE, KernelFlags
+from ricedem.engine.bodies import scene_template
+from ricedem.engine.walls import load_wall_mesh as engine_mesh
 from ricedem.stats import OTHER, wall_types
 
 FORMAT_VERSION = 1
@@ -75,11 +78,7 @@ def find_liggghts() -> str | None:
 
 
 def _ricemill_version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("ricemill")
-    except Exception:  # not installed (running from a source tree)
-        return "unknown"
+    return package_version()
 
 
 def _is_prime(n: int) -> bool:
@@ -106,7 +105,6 @@ def _g(x: float) -> str:
 # ------------------------------------------------------------------ geometry helpers
 def load_wall_mesh(w: dict, fname: str, index: int) -> TriMesh:
     """The mesh of a scene wall exactly as the engine builds it (one shared loader)."""
-    from ricedem.engine.simulation import load_wall_mesh as engine_mesh
     from ricedem.scene import SceneError
 
     try:
@@ -190,15 +188,7 @@ def cylinder_mesh(point, axis, radius, z0, z1, segments=96, inside=True, name="c
 
 # ------------------------------------------------------------------ the export
 def _templates(d):
-    out = {}
-    for t in d["templates"]:
-        if t["type"] == "sphere":
-            out[t["name"]] = sphere_template(t["name"], t["radius"])
-        elif t["type"] == "ellipsoid":
-            out[t["name"]] = ellipsoid_template(t["name"], t["long"], t["short"], t["n_spheres"])
-        else:
-            out[t["name"]] = spheres_template(t["name"], t["spheres"])
-    return out
+    return {t["name"]: scene_template(t) for t in d["templates"]}
 
 
 def _equal_volume_radius(volume: float) -> float:
@@ -312,7 +302,8 @@ def export_scene(scene, out_dir, rolling: str = "cdt", rpm: float | None = None,
     fname = scene.fname
     sim = d["simulation"]
     eff = set(sim["effects"])
-    if "hertz_mindlin" not in eff:
+    flags = KernelFlags.of(eff)
+    if not flags.tang:
         raise ExportError(f"{fname}: simulation.effects: LIGGGHTS' 'tangential history' is the "
                           "Mindlin spring; add \"hertz_mindlin\" to export this scene")
     dt = float(sim["dt"])
@@ -368,9 +359,9 @@ def export_scene(scene, out_dir, rolling: str = "cdt", rpm: float | None = None,
     e_tab = np.full((nt, nt), 0.5)
     mu_tab = np.zeros((nt, nt))
     mur_tab = np.zeros((nt, nt))
-    edem_a = "rolling_friction" in eff
-    use_roll = edem_a or "rolling_friction_cdt" in eff
-    coulomb = "coulomb_friction" in eff
+    edem_a = flags.roll == ROLL_EDEM_A
+    use_roll = flags.roll != ROLL_NONE
+    coulomb = flags.cap
     for a, (ka, ma) in enumerate(types_):
         for b, (kb, mb) in enumerate(types_):
             if ka == "w" and kb == "w":
@@ -527,7 +518,7 @@ def export_scene(scene, out_dir, rolling: str = "cdt", rpm: float | None = None,
     add(f"timestep {_g(dt)}")
     g = np.asarray(sim["gravity"], float)
     gn = float(np.linalg.norm(g))
-    if "gravity" in eff and gn > 0:
+    if flags.grav and gn > 0:
         gv = g / gn
         add(f"fix gravi all gravity {_g(gn)} vector {_g(gv[0])} {_g(gv[1])} {_g(gv[2])}")
     add("")

@@ -36,17 +36,21 @@ def _split_args(args, rpms):
               show_default=True, help="How runs are spread (dask: pip install 'ricemill[dask]').")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="An existing Dask cluster, e.g. tcp://host:8786.")
 @click.option("--refit", is_flag=True, help="Do not simulate: refit the runs already in OUT.")
-def sweep(args, rpms, out, fidelity, sets, duration, jobs, grids, backend, scheduler, refit):
+@click.option("--no-progress", is_flag=True,
+              help="No progress display (runs done, running, left, ETA: a bar on a terminal, else a line "
+                   "per finished run and every 30 s).")
+def sweep(args, rpms, out, fidelity, sets, duration, jobs, grids, backend, scheduler, refit, no_progress):
     """One simulation per speed (or grid point) and the seed's Eq. (7) fit: OUT/sweep.json.
 
     ARGS: an optional scene (file or built-in name; default vertical-mill).
     Every run lands in its own folder when it finishes; running the same
     sweep again reuses finished runs and simulates only the missing ones.
+    Progress on stderr: runs done, running and left, and the ETA.
     """
     from pathlib import Path
 
     scene, rpms = _split_args(args, rpms)
-    from .sweep import fit_sweep, parse_grid, read_summary, run_grid, run_sweep
+    from .sweep import fit_sweep, parse_grid, read_summary, run_grid, run_sweep, write_comparison
 
     try:
         grid = parse_grid(grids)
@@ -62,7 +66,7 @@ def sweep(args, rpms, out, fidelity, sets, duration, jobs, grids, backend, sched
         if list(grid) != ["rpm"] and not refit:
             res = run_grid(grid, Path(out), scene=scene, fidelity=fidelity, sets=sets, jobs=jobs,
                            duration=duration, backend=backend, scheduler=scheduler,
-                           log=lambda m: click.echo(m, err=True))
+                           log=lambda m: click.echo(m, err=True), progress=not no_progress)
             for r in res["runs"]:
                 click.echo(f"{r['settings']}: {'ok' if r['ok'] else 'FAILED'} -> {r['dir']}")
             for f in res.get("fits", []):
@@ -74,11 +78,13 @@ def sweep(args, rpms, out, fidelity, sets, duration, jobs, grids, backend, sched
         if refit:
             summaries = [read_summary(Path(out) / f"rpm{r:g}") for r in rpms]
             res = fit_sweep(list(rpms), summaries)
+            res["comparison"] = write_comparison(Path(out), [Path(out) / f"rpm{r:g}" for r in rpms],
+                                                 list(rpms), res)
             (Path(out) / "sweep.json").write_text(__import__("json").dumps(res, indent=2))
         else:
             res = run_sweep(list(rpms), Path(out), scene=scene, fidelity=fidelity, sets=sets,
                             jobs=jobs, duration=duration, backend=backend, scheduler=scheduler,
-                            log=lambda m: click.echo(m, err=True))
+                            log=lambda m: click.echo(m, err=True), progress=not no_progress)
     except (RuntimeError, ValueError, FileNotFoundError) as e:
         click.echo(f"ricedem sweep: {e}", err=True)
         sys.exit(2)
@@ -91,4 +97,9 @@ def sweep(args, rpms, out, fidelity, sets, duration, jobs, grids, backend, sched
     if "p1" in res:
         click.echo(f"Ar = p1 n + p2: p1 = {res['p1']:.4g} +- {res['p1_err']:.2g}, "
                    f"p2 = {res['p2']:.4g} +- {res['p2_err']:.2g}, R^2 = {res['r2']:.4f}")
+    card = (res.get("comparison") or {}).get("scorecard") or []
+    if card:
+        click.echo("the seed's DEM findings (scorecard.csv):")
+        for row in card:
+            click.echo(f"  {row['verdict']:>14}  {row['claim']} ({row['seed']})")
     click.echo(f"-> {Path(out) / 'sweep.json'}")

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ricedem.scene import driven_walls
 from ricedem.stats import ContactStatistics, Regions, circulation, detect_steady_state, wall_types
 from ricedem.stats.pressure import ScreenMap
 from ricedem.stats.profile import slot_layout, slot_work
@@ -124,12 +125,6 @@ def mill_dimensions(scene_data: dict) -> MillDimensions:
     return MillDimensions.from_params(merged)
 
 
-def driven_walls(scene_data: dict) -> list[dict]:
-    """The scene's driven rotating walls (shaft, ribs, screw): the one place that decides it here."""
-    return [w for w in scene_data.get("walls", [])
-            if (w.get("motion") or {}).get("type") == "rotate" and w["motion"].get("driven", True)]
-
-
 def shaft_motion(scene_data: dict) -> tuple[float, float]:
     """(start time, rpm) of the driven rotating walls (shaft, ribs, screw)."""
     starts, rpms = set(), set()
@@ -179,9 +174,8 @@ class MillObserver:
             torque_parts=self._driven_parts(sim, scene_data), torque_axis=self._shaft_axis(scene_data),
             screen_map=(ScreenMap(d.screen_sides, d.screen_apothem, d.screen_rotation, d.rib_z0, d.screen_top,
                                   int(p["screen_strips_per_face"]), int(p["screen_bands"]))
-                        if p["screen_map"] else None))
+                        if p["screen_map"] else None), breakage_speed=float(p["breakage_speed"]))
         self.grain_mass = self.particle_volume * self.stats.rho
-        self.stats.pdf.threshold = float(p["breakage_speed"])
         rmin = getattr(sim, "rmin", None)
         if rmin:
             self.stats.wall_shift = 0.5 * float(rmin)
@@ -290,7 +284,7 @@ class MillObserver:
             self.stats.add_sample(t, contacts.body_i, contacts.body_j, contacts.wall, contacts.point,
                                   contacts.fn, contacts.vt, contacts.vn, grain_pos=st.pos[act],
                                   normal=getattr(contacts, "normal", None), slot_i=si, slot_j=sj,
-                                  force=getattr(contacts, "force", None),
+                                  force=getattr(contacts, "force", None), new=getattr(contacts, "new", None),
                                   grain_ids=(np.asarray(ids)[act] if ids is not None
                                              else np.nonzero(act)[0]))
         if self.ck_steps and sim.step_count % self.ck_steps == 0:

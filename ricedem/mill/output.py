@@ -11,12 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ricemill.jsonutil import to_jsonable
+
+from ricedem import contract
 from ricedem.stats import TYPE_NAMES
 
-REGIONS_COLUMNS = ["region", "contact_type", "contact_number", "mean_normal_force_N",
-                   "mean_sliding_distance_m", "abrasion_rate_g_s"]
-REGIONS_ERR_COLUMNS = ["region", "contact_type", "contact_number_err", "mean_normal_force_N_err",
-                       "mean_sliding_distance_m_err", "abrasion_rate_g_s_err"]
+# the contracted columns, then the sliding distance over a contact's whole life and its duration
+LIFE_COLUMNS = ["lifetime_sliding_distance_m", "contact_lifetime_s"]
+REGIONS_COLUMNS = list(contract.RUN_FILES["regions.csv"]) + LIFE_COLUMNS
+REGIONS_ERR_COLUMNS = list(contract.OPTIONAL_FILES["regions_err.csv"]) + [c + "_err" for c in LIFE_COLUMNS]
 
 
 def _fmt(x) -> str:
@@ -43,11 +46,11 @@ def write_regions(out: Path, res: dict) -> None:
             rows.append([r + 1, name, _fmt(res["contact_number"][r, c]),
                          _fmt(res["mean_normal_force_N"][r, c]),
                          _fmt(res["mean_sliding_distance_m"][r, c]),
-                         _fmt(res["abrasion_rate_g_s"][r, c])])
+                         _fmt(res["abrasion_rate_g_s"][r, c])] + [_fmt(res[k][r, c]) for k in LIFE_COLUMNS])
             erows.append([r + 1, name, _fmt(res["contact_number_err"][r, c]),
                           _fmt(res["mean_normal_force_N_err"][r, c]),
                           _fmt(res["mean_sliding_distance_m_err"][r, c]),
-                          _fmt(res["abrasion_rate_g_s_err"][r, c])])
+                          _fmt(res["abrasion_rate_g_s_err"][r, c])] + [_fmt(res[k + "_err"][r, c]) for k in LIFE_COLUMNS])
     _write(out / "regions.csv", REGIONS_COLUMNS, rows)
     _write(out / "regions_err.csv", REGIONS_ERR_COLUMNS, erows)
 
@@ -61,8 +64,11 @@ def write_porosity(out: Path, res: dict) -> None:
 
 
 def write_velocity_pdf(out: Path, res: dict) -> None:
-    _write(out / "velocity_pdf.csv", ["v_m_s", "density"],
-           [[_fmt(v), _fmt(d)] for v, d in zip(res["pdf_v_m_s"], res["pdf_density"])])
+    """velocity_pdf.csv: |vn| density of all sampled chamber contacts (`density`) and of the
+    contacts on their first step (`impact_density`, the impact speeds; empty when unknown)."""
+    _write(out / "velocity_pdf.csv", ["v_m_s", "density", "impact_density"],
+           [[_fmt(v), _fmt(d), _fmt(i)] for v, d, i in zip(res["pdf_v_m_s"], res["pdf_density"],
+                                                             res["impact_pdf_density"])])
 
 
 def write_grain_wear(out: Path, res: dict) -> None:
@@ -112,19 +118,24 @@ def write_timeseries(out: Path, rows: list[dict]) -> None:
 def mill_summary(res: dict, steady: dict, extra: dict | None = None) -> dict:
     """The mill's part of summary.json (JSON-ready)."""
     d = {
-        "abrasion_rate_g_s": {"total": res["total_g_s"], **res["by_type_g_s"]},
-        "abrasion_rate_err_g_s": {"total": res["total_g_s_err"], **res["by_type_g_s_err"]},
+        contract.RATE: {"total": res["total_g_s"], **res["by_type_g_s"]},
+        contract.RATE_ERR: {"total": res["total_g_s_err"], **res["by_type_g_s_err"]},
         "abrasion_rate_per_region_g_s": [float(x) for x in res["per_region_g_s"]],
         "abrasion_rate_per_region_err_g_s": [float(x) for x in res["per_region_g_s_err"]],
         "abrasion_rate_whole_mill_g_s": res["whole_mill_g_s"],
         "abrasion_rate_whole_mill_err_g_s": res["whole_mill_g_s_err"],
         "averaging": {"t_from_s": res["t_first"], "t_to_s": res["t_last"], "n_samples": res["n_samples"],
                       "n_blocks": res["n_blocks"]},
-        "share_contacts_above_breakage": res["share_above_breakage"],
+        contract.SHARE_ABOVE_BREAKAGE: res["share_above_breakage"],
         "breakage_speed_m_s": res["breakage_speed_m_s"],
+        contract.CONSTANTS: contract.constants(res["archard_K"], res["hardness_Pa"],
+                                               res["grain_density_kg_m3"], res["breakage_speed_m_s"]),
         "vn_mode_m_s": res["vn_mode_m_s"],
         "vn_mean_m_s": res["vn_mean_m_s"],
-        "n_contacts_sampled": res["n_contacts_sampled"],
+        contract.N_CONTACTS_SAMPLED: res["n_contacts_sampled"],
+        contract.IMPACT_SHARE_ABOVE_BREAKAGE: res["impact_share_above_breakage"],
+        contract.N_IMPACTS_SAMPLED: res["n_impacts_sampled"],
+        "impact_vn_mean_m_s": res["impact_vn_mean_m_s"],
         **steady,
     }
     if "porosity" in res:
@@ -132,21 +143,7 @@ def mill_summary(res: dict, steady: dict, extra: dict | None = None) -> dict:
         d["porosity_err"] = [float(x) for x in res["porosity_err"]]
     if extra:
         d.update(extra)
-    return _jsonable(d)
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if np.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
+    return to_jsonable(d)
 
 
 def write_all(out: Path, res: dict, timeseries: list[dict], summary: dict, *,

@@ -35,3 +35,38 @@ def screen_pressure_png(rows: list[dict], path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+SPEED_FIGURES = {"contact_number": ("contact number", 1.0, "Fig. 13"),
+                 "mean_normal_force_N": ("normal force per contact, N", 1.0, "Figs. 8, 10, 11"),
+                 "mean_sliding_distance_m": ("sliding distance per contact per step, um", 1e6, "Figs. 8, 10, 11"),
+                 "abrasion_rate_g_s": ("abrasion rate, g/s", 1.0, "")}
+
+
+def speed_pngs(tab, out: Path) -> list[Path]:
+    """One figure per quantity of the sweep's per-speed table (`compare.speed_table`): three panels
+    (pp, pr, ps), the quantity against region, one line per speed with one standard error."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    rpms = sorted(tab.rpm.unique())
+    for q, (label, scale, fig_ref) in SPEED_FIGURES.items():
+        fig, axes = plt.subplots(1, 3, figsize=(10.0, 3.2), sharex=True)
+        for ax, c in zip(axes, ("pp", "pr", "ps")):
+            for r in rpms:
+                t = tab[(tab.rpm == r) & (tab.contact_type == c)].sort_values("region")
+                ax.errorbar(t.region, t[q] * scale, yerr=t[f"{q}_err"] * scale, marker="o", ms=3,
+                            capsize=2, lw=1, label=f"{r:g} rpm")
+            ax.set_title(c)
+            ax.set_xlabel("region")
+        axes[0].set_ylabel(label)
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"{label} by region and speed" + (f" (the seed's {fig_ref})" if fig_ref else ""), fontsize=9)
+        fig.tight_layout()
+        p = Path(out) / f"sweep_{q}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths

@@ -25,10 +25,11 @@ from ricemill.jsonutil import json_default
 
 STATE_FILE = "mill_observer_state.npz"
 LEGACY_FILE = "mill_observer_state.pkl"
-VERSION = 1
-_SAMPLE_KEYS = ("count", "fn", "ds", "wear", "wear_all", "grains_in", "torque")
-_CHUNK_ARRAYS = ("grain", "presence", "profile", "pdf_counts", "screen")
-_CHUNK_SCALARS = ("first", "t0", "n", "pdf_n", "pdf_above", "pdf_overflow")
+VERSION = 2
+_SAMPLE_KEYS = ("count", "fn", "ds", "new", "wear", "wear_all", "grains_in", "torque")
+_CHUNK_ARRAYS = ("grain", "presence", "profile", "pdf_counts", "impact_counts", "screen")
+_CHUNK_SCALARS = ("first", "t0", "n", "pdf_n", "pdf_above", "pdf_overflow", "impact_n", "impact_above",
+                  "impact_overflow", "impact_known")
 
 
 class StateFileError(ValueError):

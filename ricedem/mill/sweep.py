@@ -7,8 +7,10 @@ the fit can be redone on existing outputs (``collect`` + ``fit_sweep``).
 """
 from __future__ import annotations
 
+import glob
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -74,6 +76,41 @@ def run_one(rpm: float | None, out_dir: Path, scene: str | None, fidelity: str |
     return read_summary(out_dir, require_mill=False)
 
 
+_STEPS = re.compile(rb"(\d+)/(\d+) steps")
+
+
+def run_fraction(out_dir: Path, since: float) -> float | None:
+    """How far the run that will land in ``out_dir`` has come, from its log; None if none is running.
+
+    A run in progress writes ``<out_dir>.partial-*/simulate.log`` (:func:`run_one`),
+    with a ``N/M steps`` line every 30 s (the run's progress lines, its stderr
+    being a file).  Logs older than ``since`` (a time.time()) are those of runs
+    stopped earlier.  0.0 for a run that has started but not yet stepped.
+    """
+    out_dir = Path(out_dir)
+    best = None
+    for log in out_dir.parent.glob(f"{glob.escape(out_dir.name)}.partial-*/simulate.log"):
+        try:
+            st = log.stat()
+        except OSError:
+            continue
+        if st.st_mtime >= since and (best is None or st.st_mtime > best[0]):
+            best = (st.st_mtime, log)
+    if best is None:
+        return None
+    try:
+        with open(best[1], "rb") as fh:
+            fh.seek(max(0, os.fstat(fh.fileno()).st_size - 4096))
+            tail = fh.read()
+    except OSError:
+        return 0.0
+    got = _STEPS.findall(tail)
+    if not got:
+        return 0.0
+    n, m = (int(x) for x in got[-1])
+    return n / m if m > 0 else 0.0
+
+
 def _label(rpm, sets) -> str:
     parts = ([] if rpm is None else [f"rpm={float(rpm):g}"]) + list(sets)
     return ", ".join(parts) or "base scene"
@@ -122,6 +159,36 @@ def fit_sweep(rpms, summaries: list[dict]) -> dict:
     return out
 
 
+def write_comparison(out: Path, run_dirs: list[Path], rpms: list[float], fit: dict | None,
+                     figures: bool = True) -> dict:
+    """The seed's findings against the sweep (ricedem/mill/compare.py): sweep_regions.csv (Figs.
+    8, 10, 11, 13 against speed), sweep_mill.csv (per speed: rates, shaft power, flow, impacts),
+    scorecard.csv (every claim of the seed's sections 5.1-5.2) and one figure per quantity.
+    Returns {"scorecard": rows, "files": [...]} for sweep.json."""
+    import pandas as pd
+
+    from .compare import SpeedRun, mill_table, scorecard, speed_table
+    runs = []
+    missing = [str(Path(d) / "regions.csv") for d in run_dirs if not (Path(d) / "regions.csv").is_file()]
+    if missing:
+        return {"scorecard": [], "files": [], "note": f"not compared: no {', '.join(missing)}"}
+    for d, r in zip(run_dirs, rpms):
+        d = Path(d)
+        opt = {n: pd.read_csv(d / n) if (d / n).is_file() else None for n in ("regions_err.csv", "porosity.csv")}
+        runs.append(SpeedRun(float(r), pd.read_csv(d / "regions.csv"), opt["regions_err.csv"],
+                             opt["porosity.csv"], read_summary(d, require_mill=False)))
+    tab, mill = speed_table(runs), mill_table(runs)
+    card = scorecard(tab, mill, fit)
+    tab.to_csv(out / "sweep_regions.csv", index=False)
+    mill.to_csv(out / "sweep_mill.csv", index=False)
+    pd.DataFrame(card).to_csv(out / "scorecard.csv", index=False)
+    files = ["sweep_regions.csv", "sweep_mill.csv", "scorecard.csv"]
+    if figures:
+        from .plots import speed_pngs
+        files += [p.name for p in speed_pngs(tab, out)]
+    return {"scorecard": card, "files": files}
+
+
 def parse_grid(items) -> dict[str, list]:
     """``["rpm=700,1050", "walls.ribs.params.angle_deg=45,60"]`` -> ordered dict of value lists."""
     grid: dict[str, list] = {}
@@ -153,7 +220,8 @@ def _job(a):
 
 
 def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, sets=(), jobs=None,
-             duration=None, backend="auto", scheduler=None, log=print) -> dict:
+             duration=None, backend="auto", scheduler=None, log=print, progress=False,
+             progress_stream=None) -> dict:
     """One simulation per point of the grid (the Cartesian product of its values).
 
     Runs go through :func:`ricemill.jobs.run_jobs` (a process pool, or Dask
@@ -162,6 +230,10 @@ def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, set
     reported without stopping the others.  ``rpm`` is the shaft speed; any
     other key is a scene override (``--set`` syntax).  Where ``rpm`` varies,
     each group of equal other settings gets the Eq. (7) fit.
+
+    ``progress``: the sweep's progress on ``progress_stream`` (default
+    stderr): runs done, running and left, and the ETA, as a bar on a terminal
+    and as plain lines otherwise (:class:`ricemill.progress.JobsProgress`).
     """
     import itertools
 
@@ -175,21 +247,45 @@ def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, set
         raise ValueError("the grid is empty")
     cores = os.cpu_count() or 1
     jobs = max(1, min(int(jobs or cores), len(points), cores))
-    threads = 1 if scheduler else max(1, cores // jobs)
+    # each local run may use every core: runs share them (ricemill.cores), so the last run
+    # left takes all of them; on a Dask cluster a worker is one core
+    threads = 1 if scheduler else cores
     dirs = [out / _slug(p_) for p_ in points]
     args = [(p_, d, scene, fidelity, list(sets), threads, duration) for p_, d in zip(points, dirs)]
     summaries: list = [None] * len(points)
     errors = []
     be = backend if (backend != "auto" or scheduler) else ("process" if jobs > 1 else "serial")
-    for i, res, exc in run_jobs(_job, args, backend=be, jobs=jobs, scheduler=scheduler):
-        if exc is not None:
-            errors.append(f"{_label(points[i].get('rpm'), [f'{k}={v}' for k, v in points[i].items() if k != 'rpm'])}: {exc}")
-            if log:
-                log(f"failed: {errors[-1]}")
+    bar = None
+    if progress:
+        from ricemill.progress import JobsProgress
+        since = time.time()
+        bar = JobsProgress(len(points), workers=jobs, desc="ricedem sweep", unit="runs", stream=progress_stream,
+                           fraction=lambda i: run_fraction(dirs[i], since))
+        bar.reused(i for i, d in enumerate(dirs) if (d / "summary.json").exists())
+        bar.start()
+
+    def say(msg):
+        if not log:
+            return
+        if bar is None:
+            log(msg)
         else:
-            summaries[i] = res
-            if log:
-                log(f"{dirs[i]}: done")
+            with bar.external_write():
+                log(msg)
+
+    try:
+        for i, res, exc in run_jobs(_job, args, backend=be, jobs=jobs, scheduler=scheduler):
+            if exc is not None:
+                errors.append(f"{_label(points[i].get('rpm'), [f'{k}={v}' for k, v in points[i].items() if k != 'rpm'])}: {exc}")
+                say(f"failed: {errors[-1]}")
+            else:
+                summaries[i] = res
+                say(f"{dirs[i]}: done")
+            if bar is not None:
+                bar.finished(i, ok=exc is None)
+    finally:
+        if bar is not None:
+            bar.close()
     res: dict = {"format_version": 1, "grid": {k: list(v) for k, v in grid.items()},
                  "runs": [{"settings": p_, "dir": str(d), "ok": s_ is not None,
                            "abrasion_rate_g_s": (s_ or {}).get("abrasion_rate_g_s")}
@@ -210,6 +306,9 @@ def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, set
         if len(fits) == 1 and not others:
             res.update(fits[0])  # the plain speed sweep: rpm, abrasion_rate_g_s, p1, p2, r2 at top level
             res["runs_dirs"] = [str(d) for d in dirs]
+            done = [(d, p_["rpm"]) for d, p_, s_ in zip(dirs, points, summaries) if s_ is not None]
+            if done:
+                res["comparison"] = write_comparison(out, [d for d, _ in done], [r for _, r in done], fits[0])
         res["fits"] = fits
     (out / "sweep.json").write_text(json.dumps(res, indent=2))
     if errors and not any(summaries):
@@ -218,7 +317,9 @@ def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, set
 
 
 def run_sweep(rpms, out: Path, *, scene=None, fidelity=None, sets=(), jobs=None,
-              duration=None, log=print, backend="auto", scheduler=None) -> dict:
+              duration=None, log=print, backend="auto", scheduler=None, progress=False,
+              progress_stream=None) -> dict:
     """The speed sweep: :func:`run_grid` over ``rpm`` alone; writes ``out/sweep.json``."""
     return run_grid({"rpm": [float(r) for r in rpms]}, out, scene=scene, fidelity=fidelity, sets=sets,
-                    jobs=jobs, duration=duration, backend=backend, scheduler=scheduler, log=log)
+                    jobs=jobs, duration=duration, backend=backend, scheduler=scheduler, log=log,
+                    progress=progress, progress_stream=progress_stream)

@@ -11,19 +11,20 @@ import math
 import tomllib
 from pathlib import Path
 
+from ..contact import effects
+from ..contact.effects import EFFECTS
+
 __all__ = ["Scene", "SceneError", "load_scene", "builtin_scenes", "EFFECTS"]
 
 BUILTIN_DIR = Path(__file__).with_name("builtin")
 
-EFFECTS = {
-    "hertz": "Hertz normal spring + dashpot (always needed)",
-    "hertz_mindlin": "Hertz normal + Mindlin tangential spring with history",
-    "coulomb_friction": "Coulomb cap mu_s |F_n| on the tangential spring",
-    "rolling_friction": "EDEM type A rolling friction (constant directional torque)",
-    "rolling_friction_cdt": "LIGGGHTS cdt rolling friction",
-    "gravity": "body force m g",
-    "wear": "per-contact F_n, |v_t| bookkeeping for wear statistics",
-}
+
+def driven_walls(scene_data: dict) -> list[dict]:
+    """The rotating walls that a speed (--rpm, the mill's shaft) applies to: those whose motion
+    says `driven = true`, or every rotating wall when none says so. The one place that decides
+    it (the scene's set_rpm, the run summary's rpm, the mill observer's shaft)."""
+    rot = [w for w in scene_data.get("walls", []) if (w.get("motion") or {}).get("type") == "rotate"]
+    return [w for w in rot if w["motion"].get("driven")] or rot
 
 
 class SceneError(ValueError):
@@ -184,16 +185,26 @@ class Scene:
         return str(self.path) if self.path else self.name
 
     def set_rpm(self, rpm: float) -> int:
-        """Set motion.rpm on driven rotating walls (all rotating walls if none is marked)."""
-        rot = [w for w in self.data["walls"] if w.get("motion") and w["motion"]["type"] == "rotate"]
-        driven = [w for w in rot if w["motion"].get("driven")]
-        targets = driven or rot
+        """Set motion.rpm on the driven rotating walls (`driven_walls`); returns how many."""
+        targets = driven_walls(self.data)
         for w in targets:
             w["motion"]["rpm"] = float(rpm)
         return len(targets)
 
     def to_json(self) -> str:
         return json.dumps(self.data, indent=2, default=str)
+
+    def fingerprint(self) -> str:
+        """Hash of everything a run of this scene depends on: the resolved scene and the
+        content of the files it names (initial state, wall meshes)."""
+        import hashlib
+        h = hashlib.sha256(self.to_json().encode())
+        files = [self.data["simulation"].get("initial_state")]
+        files += [w.get("file") for w in self.data["walls"]]
+        for f in files:
+            if f and Path(f).is_file():
+                h.update(Path(f).read_bytes())
+        return h.hexdigest()[:16]
 
     def copy(self) -> "Scene":
         return Scene(copy.deepcopy(self.data), self.path, self.name)
@@ -306,25 +317,55 @@ def _check_observer_params(ctx: _Ctx, p: str, factory: str, params: dict, data: 
 
 
 def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
+    """The resolved scene: every section checked (one function per section below)."""
     _keys(ctx, data, _TOP_KEYS, "")
+    sim = _simulation(ctx, data, path)
+    mats, names = _materials(ctx, data)
+    inters, seen = _interactions(ctx, data, sim, names)
+    temps, tnames = _templates(ctx, data)
+    base = path.parent if path else Path.cwd()
+    parts, pfile = _particles(ctx, data, base, mats, names, tnames)
+    facts = _factories(ctx, data, mats, names, tnames)
+    walls = _walls(ctx, data, base, names)
+    _check_pairs(ctx, parts, facts, walls, seen)
+    obs = _observers(ctx, data)
+    output = _output(ctx, data)
+    if not parts and not facts:
+        ctx.err("particles", "the scene has no particles ([[particles]] or [[factories]])")
+
+    res = {"simulation": sim, "materials": mats, "interactions": inters, "templates": temps,
+           "particles": parts, "particles_file": pfile, "factories": facts, "walls": walls,
+           "observers": obs, "output": output}
+    # free text, passed through
+    for k in ("description", "name"):
+        if k in data:
+            res[k] = copy.deepcopy(data[k])
+    return res
+
+
+def _mat_ref(ctx, names, v, p):
+    if not isinstance(v, str) or v not in names:
+        ctx.err(p, f"unknown material {v!r} (defined: {', '.join(names)})")
+    return v
+
+
+def _tmpl_ref(ctx, tnames, v, p):
+    if v not in tnames:
+        ctx.err(p, f"unknown template {v!r} (defined: {', '.join(sorted(tnames)) or 'none'})")
+    return v
+
+
+def _simulation(ctx, data, path):
     sim_in = data.get("simulation", {})
     _keys(ctx, sim_in, _SIM_KEYS, "simulation")
     sim = {}
     sim["dt"] = _num(ctx, sim_in, "dt", "simulation", required=True, lo=0, lo_open=True)
     sim["duration"] = _num(ctx, sim_in, "duration", "simulation", default=0.0, lo=0)
     sim["gravity"] = _vec(ctx, sim_in, "gravity", "simulation", default=[0.0, 0.0, -9.81])
-    eff = sim_in.get("effects", ["hertz_mindlin", "coulomb_friction", "gravity"])
-    if not isinstance(eff, list) or not all(isinstance(e, str) for e in eff):
-        ctx.err("simulation.effects", f"must be a list of names, got {eff!r}")
-    for e in eff:
-        if e not in EFFECTS:
-            ctx.err("simulation.effects", f"unknown effect {e!r} (known: {', '.join(EFFECTS)})")
-    if "hertz" not in eff and "hertz_mindlin" not in eff:
-        ctx.err("simulation.effects", "needs a normal contact term: add \"hertz_mindlin\" (or \"hertz\")")
-    if "coulomb_friction" in eff and "hertz_mindlin" not in eff:
-        ctx.err("simulation.effects", "\"coulomb_friction\" caps the tangential spring: add \"hertz_mindlin\"")
-    if "rolling_friction" in eff and "rolling_friction_cdt" in eff:
-        ctx.err("simulation.effects", "choose one of rolling_friction / rolling_friction_cdt")
+    eff = sim_in.get("effects", list(effects.DEFAULT))
+    why = effects.check(eff)
+    if why:
+        ctx.err("simulation.effects", why)
     sim["effects"] = list(dict.fromkeys(eff))
     dom = sim_in.get("domain")
     if dom is not None:
@@ -367,7 +408,10 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
         ist = str(ip)
     sim["initial_state"] = ist
 
-    # materials
+    return sim
+
+
+def _materials(ctx, data):
     mats = []
     names = {}
     for i, m in enumerate(_list_of_tables(ctx, data, "materials")):
@@ -394,11 +438,10 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
     if not mats:
         ctx.err("materials", "at least one [[materials]] entry is needed")
 
-    def mat_ref(v, p):
-        if not isinstance(v, str) or v not in names:
-            ctx.err(p, f"unknown material {v!r} (defined: {', '.join(names)})")
-        return v
+    return mats, names
 
+
+def _interactions(ctx, data, sim, names):
     inters = []
     seen = set()
     for i, it in enumerate(_list_of_tables(ctx, data, "interactions")):
@@ -407,7 +450,7 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
         pair = it.get("pair")
         if not isinstance(pair, list) or len(pair) != 2:
             ctx.err(f"{p}.pair", f"must be two material names, got {pair!r}")
-        a, b = mat_ref(pair[0], f"{p}.pair"), mat_ref(pair[1], f"{p}.pair")
+        a, b = _mat_ref(ctx, names, pair[0], f"{p}.pair"), _mat_ref(ctx, names, pair[1], f"{p}.pair")
         key = tuple(sorted((a, b)))
         if key in seen:
             ctx.err(f"{p}.pair", f"duplicate interaction {list(key)}")
@@ -422,7 +465,10 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                        "static_friction": _num(ctx, it, "static_friction", p, default=0.0, lo=0),
                        "rolling_friction": _num(ctx, it, "rolling_friction", p, default=0.0, lo=0)})
 
-    # templates
+    return inters, seen
+
+
+def _templates(ctx, data):
     temps = []
     tnames = set()
     for i, t in enumerate(_list_of_tables(ctx, data, "templates")):
@@ -457,12 +503,10 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                     ctx.err(f"{p}.spheres", f"bad sphere {s!r} (radius must be > 0)")
             temps.append({"name": name, "type": kind, "spheres": [[float(x) for x in s] for s in sp]})
 
-    def tmpl_ref(v, p):
-        if v not in tnames:
-            ctx.err(p, f"unknown template {v!r} (defined: {', '.join(sorted(tnames)) or 'none'})")
-        return v
+    return temps, tnames
 
-    base = path.parent if path else Path.cwd()
+
+def _particles(ctx, data, base, mats, names, tnames):
     # explicit particles
     parts = []
     pin = data.get("particles", [])
@@ -476,13 +520,13 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
             p = f"particles[{i}]"
             _keys(ctx, pt, {"material", "radius", "template", "position", "velocity",
                             "angular_velocity", "orientation"}, p)
-            mat = mat_ref(pt.get("material"), f"{p}.material")
+            mat = _mat_ref(ctx, names, pt.get("material"), f"{p}.material")
             if mats[names[mat]]["density"] is None:
                 ctx.err(f"materials[{names[mat]}].density", f"needed: particles use material {mat!r}")
             if ("radius" in pt) == ("template" in pt):
                 ctx.err(p, "give either radius (a sphere) or template")
             rad = _num(ctx, pt, "radius", p, lo=0, lo_open=True)
-            tm = tmpl_ref(pt["template"], f"{p}.template") if "template" in pt else None
+            tm = _tmpl_ref(ctx, tnames, pt["template"], f"{p}.template") if "template" in pt else None
             q = _vec(ctx, pt, "orientation", p, n=4, default=[1.0, 0.0, 0.0, 0.0], unit=True)
             parts.append({"material": mat, "radius": rad, "template": tm,
                           "position": _vec(ctx, pt, "position", p, required=True),
@@ -490,12 +534,16 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                           "angular_velocity": _vec(ctx, pt, "angular_velocity", p, default=[0.0, 0.0, 0.0]),
                           "orientation": q})
 
+    return parts, pfile
+
+
+def _factories(ctx, data, mats, names, tnames):
     facts = []
     for i, f in enumerate(_list_of_tables(ctx, data, "factories")):
         p = f"factories[{i}]"
         _keys(ctx, f, {"name", "template", "material", "count", "region", "rate", "start",
                        "velocity", "seed", "max_tries"}, p)
-        mat = mat_ref(f.get("material"), f"{p}.material")
+        mat = _mat_ref(ctx, names, f.get("material"), f"{p}.material")
         if mats[names[mat]]["density"] is None:
             ctx.err(f"materials[{names[mat]}].density", f"needed: factory uses material {mat!r}")
         cnt = _num(ctx, f, "count", p, required=True, lo=0)
@@ -519,7 +567,7 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
             if any(a >= b for a, b in zip(region["min"], region["max"])):
                 ctx.err(f"{p}.region", "min must be below max")
         facts.append({"name": f.get("name", f"factory{i}"),
-                      "template": tmpl_ref(f.get("template"), f"{p}.template"),
+                      "template": _tmpl_ref(ctx, tnames, f.get("template"), f"{p}.template"),
                       "material": mat, "count": int(cnt), "region": region,
                       "rate": _num(ctx, f, "rate", p, default=None, lo=0, lo_open=True),
                       "start": _num(ctx, f, "start", p, default=0.0, lo=0),
@@ -527,6 +575,10 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                       "seed": int(_num(ctx, f, "seed", p, default=1000 + i)),
                       "max_tries": int(_num(ctx, f, "max_tries", p, default=200, lo=1))})
 
+    return facts
+
+
+def _walls(ctx, data, base, names):
     walls = []
     wnames = set()
     for i, w in enumerate(_list_of_tables(ctx, data, "walls")):
@@ -542,7 +594,7 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
             ctx.err(f"{p}.name", f"duplicate wall name {name!r}")
         wnames.add(name)
         ww = {"type": typ, "name": name, "part": _str(ctx, w, "part", p, default=name),
-              "material": mat_ref(w.get("material"), f"{p}.material")}
+              "material": _mat_ref(ctx, names, w.get("material"), f"{p}.material")}
         if typ == "plane":
             ww["point"] = _vec(ctx, w, "point", p, required=True)
             ww["normal"] = _vec(ctx, w, "normal", p, required=True, unit=True)
@@ -573,25 +625,33 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                     ctx.err(f"{p}.params", "must be a table")
                 ww["params"] = prm
             ww["scale"] = _num(ctx, w, "scale", p, default=1.0, lo=0, lo_open=True)
-        mot = w.get("motion")
-        if mot is not None:
-            pm = f"{p}.motion"
-            mt = _str(ctx, mot, "type", pm, required=True, choices={"rotate", "translate"})
-            if mt == "rotate":
-                _keys(ctx, mot, {"type", "axis", "point", "rpm", "start", "driven"}, pm)
-                mot = {"type": mt, "axis": _vec(ctx, mot, "axis", pm, default=[0.0, 0.0, 1.0], unit=True),
-                       "point": _vec(ctx, mot, "point", pm, default=[0.0, 0.0, 0.0]),
-                       "rpm": _num(ctx, mot, "rpm", pm, required=True),
-                       "start": _num(ctx, mot, "start", pm, default=0.0, lo=0),
-                       "driven": _bool(ctx, mot, "driven", pm, False)}
-            else:
-                _keys(ctx, mot, {"type", "velocity", "start"}, pm)
-                mot = {"type": mt, "velocity": _vec(ctx, mot, "velocity", pm, required=True),
-                       "start": _num(ctx, mot, "start", pm, default=0.0, lo=0)}
-        ww["motion"] = mot
+        ww["motion"] = _motion_entry(ctx, w.get("motion"), p)
         walls.append(ww)
 
-    # every particle material must have an interaction with everything it can touch
+    return walls
+
+
+def _motion_entry(ctx, mot, p):
+    """A wall's motion table (rotate or translate), or None."""
+    if mot is not None:
+        pm = f"{p}.motion"
+        mt = _str(ctx, mot, "type", pm, required=True, choices={"rotate", "translate"})
+        if mt == "rotate":
+            _keys(ctx, mot, {"type", "axis", "point", "rpm", "start", "driven"}, pm)
+            mot = {"type": mt, "axis": _vec(ctx, mot, "axis", pm, default=[0.0, 0.0, 1.0], unit=True),
+                   "point": _vec(ctx, mot, "point", pm, default=[0.0, 0.0, 0.0]),
+                   "rpm": _num(ctx, mot, "rpm", pm, required=True),
+                   "start": _num(ctx, mot, "start", pm, default=0.0, lo=0),
+                   "driven": _bool(ctx, mot, "driven", pm, False)}
+        else:
+            _keys(ctx, mot, {"type", "velocity", "start"}, pm)
+            mot = {"type": mt, "velocity": _vec(ctx, mot, "velocity", pm, required=True),
+                   "start": _num(ctx, mot, "start", pm, default=0.0, lo=0)}
+    return mot
+
+
+def _check_pairs(ctx, parts, facts, walls, seen):
+    """Every particle material must have an interaction with everything it can touch."""
     pmats = {pp["material"] for pp in parts} | {f["material"] for f in facts}
     others = pmats | {w["material"] for w in walls}
     for a in sorted(pmats):
@@ -601,6 +661,8 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                 ctx.err("interactions", f"no entry for pair [{a!r}, {b!r}] ({a} particles can touch "
                         f"{b} {what}); add [[interactions]] pair = [\"{a}\", \"{b}\"]")
 
+
+def _observers(ctx, data):
     obs = []
     for i, o in enumerate(_list_of_tables(ctx, data, "observers")):
         p = f"observers[{i}]"
@@ -616,22 +678,14 @@ def _validate(data: dict, ctx: _Ctx, path: Path | None) -> dict:
                     "name": o.get("name", fac)})
         _check_observer_params(ctx, p, fac, prm, data)
 
+    return obs
+
+
+def _output(ctx, data):
     out_in = data.get("output", {})
     _keys(ctx, out_in, {"vtk_every", "progress_every", "timeseries_every"}, "output")
-    output = {"vtk_every": _num(ctx, out_in, "vtk_every", "output", default=0.0, lo=0),
-              "timeseries_every": _num(ctx, out_in, "timeseries_every", "output", default=0.0, lo=0)}
-
-    if not parts and not facts:
-        ctx.err("particles", "the scene has no particles ([[particles]] or [[factories]])")
-
-    res = {"simulation": sim, "materials": mats, "interactions": inters, "templates": temps,
-           "particles": parts, "particles_file": pfile, "factories": facts, "walls": walls,
-           "observers": obs, "output": output}
-    # free text, passed through
-    for k in ("description", "name"):
-        if k in data:
-            res[k] = copy.deepcopy(data[k])
-    return res
+    return {"vtk_every": _num(ctx, out_in, "vtk_every", "output", default=0.0, lo=0),
+            "timeseries_every": _num(ctx, out_in, "timeseries_every", "output", default=0.0, lo=0)}
 
 
 def _read_particle_csv(ctx, fname, names):

@@ -33,7 +33,7 @@ from .blocks import block_mean, block_ratio
 from .contacts import N_TYPES, OTHER, PP, PS, TYPE_NAMES, classify, wall_types
 from .porosity import porosity
 from .regions import Regions
-from .velocity import VelocityHistogram
+from .velocity import BREAKAGE_SPEED, VelocityHistogram
 
 
 class ContactStatistics:
@@ -60,7 +60,8 @@ class ContactStatistics:
                  region_volume=None, particle_volume=None,
                  k: float = K_RICE, h: float = H_RICE, rho: float = RHO_RICE,
                  pdf_v_max: float = 12.0, pdf_bins: int = 1200, wall_shift: float = 0.3e-3,
-                 n_slots: int = 0, screen_map=None, torque_parts=None, torque_axis=None):
+                 n_slots: int = 0, screen_map=None, torque_parts=None, torque_axis=None,
+                 breakage_speed: float = BREAKAGE_SPEED):
         if not dt > 0:
             raise ValueError(f"ContactStatistics: dt must be > 0, got {dt}")
         self.regions = regions
@@ -72,6 +73,7 @@ class ContactStatistics:
         self.region_volume = None if region_volume is None else np.asarray(region_volume, dtype=np.float64)
         self.particle_volume = particle_volume
         self.pdf_v_max, self.pdf_bins = pdf_v_max, pdf_bins
+        self.breakage_speed = float(breakage_speed)
         self.wall_shift = float(wall_shift)
         self.n_slots = int(n_slots)
         self.screen_map = screen_map            # ricedem.stats.pressure.ScreenMap, or None
@@ -84,6 +86,7 @@ class ContactStatistics:
         self._count: list[np.ndarray] = []
         self._fn: list[np.ndarray] = []
         self._ds: list[np.ndarray] = []
+        self._new: list[np.ndarray] = []         # contacts on their first step (NaN: not known)
         self._wear: list[np.ndarray] = []        # m3/s per region and type, pp doubled
         self._wear_all: list[np.ndarray] = []    # m3/s per type over the whole mill (+ other)
         self._grains_in: list[np.ndarray] = []   # grains per region (centre of mass)
@@ -100,8 +103,13 @@ class ContactStatistics:
         self._chunk_presence = np.zeros(self.n_grains)
         self._chunk_profile = np.zeros((self.n_slots, N_TYPES))
         self._chunk_screen = np.zeros(self.screen_map.shape) if self.screen_map is not None else None
-        self.pdf = VelocityHistogram(self.pdf_v_max, self.pdf_bins)
+        self.pdf = self._histogram()
+        self.impact = self._histogram()       # |vn| at the first step of each new contact
+        self.impact_known = False             # set by a sample that tells new contacts apart
         self._chunk_first = len(self.t)
+
+    def _histogram(self) -> VelocityHistogram:
+        return VelocityHistogram(self.pdf_v_max, self.pdf_bins, self.breakage_speed)
 
     def close_chunk(self) -> None:
         """End the current chunk (a later averaging window may start here)."""
@@ -112,13 +120,16 @@ class ContactStatistics:
                                  "profile": self._chunk_profile, "pdf_counts": self.pdf.counts,
                                  **({"screen": self._chunk_screen} if self._chunk_screen is not None else {}),
                                  "pdf_n": self.pdf.n, "pdf_above": self.pdf.above,
-                                 "pdf_overflow": self.pdf.overflow})
+                                 "pdf_overflow": self.pdf.overflow, "impact_counts": self.impact.counts,
+                                 "impact_n": self.impact.n, "impact_above": self.impact.above,
+                                 "impact_overflow": self.impact.overflow,
+                                 "impact_known": self.impact_known})
         self._open_chunk()
 
     def state_dict(self) -> dict:
         """Everything needed to continue after a restart (chunk closed first)."""
         self.close_chunk()
-        return {k: getattr(self, k) for k in ("t", "_count", "_fn", "_ds", "_wear", "_wear_all",
+        return {k: getattr(self, k) for k in ("t", "_count", "_fn", "_ds", "_new", "_wear", "_wear_all",
                                               "_grains_in", "_grains_t", "_chunks", "_torque")}
 
     def load_state_dict(self, state: dict) -> None:
@@ -131,7 +142,7 @@ class ContactStatistics:
         return len(self.t)
 
     def add_sample(self, t: float, body_i, body_j, wall, point, fn, vt, vn, grain_pos=None,
-                   normal=None, slot_i=None, slot_j=None, grain_ids=None, force=None) -> None:
+                   normal=None, slot_i=None, slot_j=None, grain_ids=None, force=None, new=None) -> None:
         """Add one snapshot of all active contacts (and optionally grain centres).
 
         A wall contact's point lies on the wall, e.g. exactly on the screen,
@@ -141,7 +152,10 @@ class ContactStatistics:
         ``slot_i``/``slot_j``: the slot (0 .. n_slots-1, or -1 for none) of
         the touching sphere in each grain, for the wear profile.
         ``grain_ids``: the ids of the grains at ``grain_pos``, for the
-        per-grain chamber presence.
+        per-grain chamber presence. ``new``: bool per contact, its first step (the engine's
+        ContactSample.new); the |vn| of those is the impact-speed distribution (the seed's Fig. 4).
+        A sample every k steps catches each impact's first step with chance 1/k, so the sampled
+        impacts are an unbiased sample of all impacts.
         """
         nr = self.regions.n
         body_i = np.asarray(body_i, dtype=np.int64)
@@ -172,6 +186,14 @@ class ContactStatistics:
         self._wear.append(np.bincount(key, weights=(weight * rate)[in_ch], minlength=size).reshape(nr, N_TYPES))
         self._wear_all.append(np.bincount(ctype, weights=weight * rate, minlength=N_TYPES + 1))
         self.pdf.add(np.asarray(vn)[in_ch])
+        if new is None:
+            self._new.append(np.full((nr, N_TYPES), np.nan))
+        else:
+            self._new.append(np.bincount(key, weights=np.asarray(new, dtype=np.float64)[in_ch],
+                                         minlength=size).reshape(nr, N_TYPES))
+        if new is not None:
+            self.impact_known = True
+            self.impact.add(np.asarray(vn)[in_ch & np.asarray(new, dtype=bool)])
         r = rate[in_ch]
         gi, gj = body_i[in_ch], body_j[in_ch]
         if n and (body_i.max(initial=-1) >= self.n_grains or body_j.max(initial=-1) >= self.n_grains):
@@ -244,16 +266,26 @@ class ContactStatistics:
         ds = np.stack(self._ds[i0:])
         wear = np.stack(self._wear[i0:])
         grain_sum = np.sum([c["grain"] for c in chunks], axis=0)
-        pdf = VelocityHistogram(self.pdf_v_max, self.pdf_bins)
-        pdf.counts = np.sum([c["pdf_counts"] for c in chunks], axis=0)
-        pdf.n = int(sum(c["pdf_n"] for c in chunks))
-        pdf.above = int(sum(c["pdf_above"] for c in chunks))
-        pdf.overflow = int(sum(c["pdf_overflow"] for c in chunks))
+        pdf, imp = self._histogram(), self._histogram()
+        for h, pre in ((pdf, "pdf"), (imp, "impact")):
+            h.counts = np.sum([c[f"{pre}_counts"] for c in chunks], axis=0)
+            h.n = int(sum(c[f"{pre}_n"] for c in chunks))
+            h.above = int(sum(c[f"{pre}_above"] for c in chunks))
+            h.overflow = int(sum(c[f"{pre}_overflow"] for c in chunks))
+        imp_known = all(c["impact_known"] for c in chunks)
         t0 = self.t[i0]
         g = self.rho * 1e3  # m3 -> g
         cn, cn_err = block_mean(count, nb)
         mfn, mfn_err = block_ratio(fn, count, nb)
         mds, mds_err = block_ratio(ds, count, nb)
+        # Little's law: contacts born per sample step and sliding done per sample step give the
+        # sliding distance over a contact's whole life (dt-independent) and its mean lifetime
+        new = np.stack(self._new[i0:]) if len(self._new) >= len(self.t) else np.full_like(count, np.nan)
+        if np.all(np.isfinite(new)):
+            life_ds, life_ds_err = block_ratio(ds, new, nb)
+            life_t, life_t_err = block_ratio(count * self.dt, new, nb)
+        else:
+            life_ds = life_ds_err = life_t = life_t_err = np.full(count.shape[1:], np.nan)
         w, w_err = block_mean(wear * g, nb)
         by_type = wear.sum(axis=1) * g                          # (ns, 3)
         tot_t, tot_t_err = block_mean(by_type, nb)
@@ -268,6 +300,8 @@ class ContactStatistics:
             "contact_number": cn, "contact_number_err": cn_err,
             "mean_normal_force_N": mfn, "mean_normal_force_N_err": mfn_err,
             "mean_sliding_distance_m": mds, "mean_sliding_distance_m_err": mds_err,
+            "lifetime_sliding_distance_m": life_ds, "lifetime_sliding_distance_m_err": life_ds_err,
+            "contact_lifetime_s": life_t, "contact_lifetime_s_err": life_t_err,
             "abrasion_rate_g_s": w, "abrasion_rate_g_s_err": w_err,
             "total_g_s": float(total), "total_g_s_err": float(total_err),
             "by_type_g_s": dict(zip(TYPE_NAMES, map(float, tot_t))),
@@ -279,9 +313,14 @@ class ContactStatistics:
             "pdf_v_m_s": pdf.centers, "pdf_density": pdf.density(),
             "share_above_breakage": pdf.share_above(),
             "breakage_speed_m_s": pdf.threshold,
+            "archard_K": self.k, "hardness_Pa": self.h, "grain_density_kg_m3": self.rho,
             "vn_mode_m_s": pdf.mode(),
             "vn_mean_m_s": pdf.mean(),
             "n_contacts_sampled": pdf.n,
+            "impact_pdf_density": imp.density() if imp_known else np.full(len(pdf.centers), np.nan),
+            "impact_share_above_breakage": imp.share_above() if imp_known else float("nan"),
+            "impact_vn_mean_m_s": imp.mean() if imp_known and imp.n else float("nan"),
+            "n_impacts_sampled": imp.n if imp_known else 0,
             # per chunk (rows) and grain: wear volume (m3) and share of samples in the chamber; the
             # last chunk may be shorter than the others and is left out of these series
             "chunk_s": self.chunk_samples * self._sample_interval(),

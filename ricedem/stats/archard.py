@@ -61,3 +61,20 @@ def grain_wear_rate(n_grains: int, body_i, body_j, fn, vt, k: float = K_RICE, h:
 def mass_rate_g_s(volume_rate_m3_s, rho: float = RHO_RICE):
     """m3/s of rice -> g/s."""
     return np.asarray(volume_rate_m3_s) * rho * 1e3
+
+
+class MeshWear:
+    """An observer that charges the sampled wall contacts' wear work to the mesh triangles they
+    touch: ``sim.tri_wear`` (J, F_n |v_t| dt summed over the steps each sample stands for), which
+    the mesh frames show as cell data. `ricedem simulate` attaches it beside the scene's
+    observers, at their sampling interval."""
+
+    def __init__(self, sample_every: int):
+        self.sample_every = max(1, int(sample_every))
+
+    def on_sample(self, sim, c) -> None:
+        if c is None or not sim.T:
+            return
+        m = (c.wall >= 0) & (c.element >= 0)
+        np.add.at(sim.tri_wear, c.element[m] + sim.tri_offset[c.wall[m]],
+                  c.fn[m] * c.vt[m] * sim.dt * self.sample_every)

@@ -18,7 +18,7 @@ def test_run_and_sweep_load(tmp_path):
     v, _, how = ds.rate_at(1400.0)
     assert v == pytest.approx(S.seed_rate(1400.0)) and "run at 1400" in how
     run = ds.nearest(1400)
-    assert run.rate_err["total"] > 0 and run.impact_counts() == (0.0, 200000)
+    assert run.rate_err["total"] > 0 and run.impact_counts() == (0.0, 200000, "contacts")
 
 
 @pytest.mark.parametrize("breakage, message", [

@@ -7,6 +7,7 @@ import pytest
 
 from ricedem import InstabilityError, Simulation, TimeStepError, TriMesh
 from ricedem.particles import ellipsoid_template, spheres_template, union_mass_properties
+from ricedem.output.checkpoint import load_checkpoint, save_checkpoint
 from ricedem.testing import EFF, floor, lattice_bed, make_scene, sphere
 
 
@@ -48,7 +49,7 @@ def test_neighbour_list_finds_every_touching_pair():
     parts = [sphere(p, r=rng.uniform(0.6e-3, 1.1e-3)) for p in pos]
     sim = Simulation(make_scene(parts, effects=["hertz"], gravity=(0, 0, 0),
                                 extra_sim={"max_overlap_fraction": 1.9}))
-    sim._rebuild()
+    sim.rebuild_lists()
     got = {(min(a, b), max(a, b)) for a, b in zip(sim.pi.tolist(), sim.pj.tolist())}
     assert len(got) == len(sim.pi)                       # each pair stored once
     d = np.linalg.norm(sim.spos[:, None] - sim.spos[None], axis=2)
@@ -161,9 +162,9 @@ def test_checkpoint_resume_is_exact(tmp_path, monkeypatch):
     a.step(300)
     b = Simulation(_bed())
     b.step(150)
-    b.save_checkpoint(tmp_path / "ck.npz")
+    save_checkpoint(b, tmp_path / "ck.npz")
     c = Simulation(_bed())
-    c.load_checkpoint(tmp_path / "ck.npz")
+    load_checkpoint(c, tmp_path / "ck.npz")
     assert np.array_equal(c.cbound, b.cbound)          # the same chunks, not cut afresh
     c.step(150)
     assert c.step_count == 300
@@ -224,7 +225,7 @@ def test_relocate_resets_history_and_rebuilds():
     sim.step(20)
     assert np.abs(sim.whist).sum() > 0
     sim.relocate([0], [[0, 0, 0.004]], [[0, 0, 0]])
-    assert sim._force_rebuild
+    assert sim.force_rebuild
     sim.step(1)
     assert np.abs(sim.whist).sum() == 0 and sim.bpos[0, 2] < 0.004
 
@@ -259,7 +260,7 @@ def test_history_survives_neighbour_rebuilds():
     b = Simulation(_bed(EFF + ["rolling_friction"]))
     for _ in range(300):
         a.step()
-        b._force_rebuild = True
+        b.force_rebuild = True
         b.step()
     assert b.n_rebuilds == 300 and a.n_rebuilds < 100
     assert np.abs(np.abs(a.phist).sum() - np.abs(b.phist).sum()) < 1e-9 * max(np.abs(a.phist).sum(), 1e-30)
@@ -347,9 +348,9 @@ def test_sorted_run_resumes_exactly(tmp_path):
     b = Simulation(_pile(40), threads=1)
     b.step(170)
     assert b.n_sorts >= 1
-    b.save_checkpoint(tmp_path / "ck.npz")
+    save_checkpoint(b, tmp_path / "ck.npz")
     c = Simulation(_pile(40), threads=1)
-    c.load_checkpoint(tmp_path / "ck.npz")
+    load_checkpoint(c, tmp_path / "ck.npz")
     assert np.array_equal(c.body_id, b.body_id) and np.array_equal(c.bmass, b.bmass)
     c.step(230)
     assert np.array_equal(a.body_id, c.body_id)
@@ -423,7 +424,7 @@ def test_progress_in_a_log_is_plain_lines():
 
 
 def test_motion_changed_between_steps_takes_effect():
-    """_update_walls caches each motion's constants; a caller that changes rpm or start in the
+    """update_walls caches each motion's constants; a caller that changes rpm or start in the
     scene between steps (as the benchmarks do) must still get the new motion."""
     drum = {"type": "cylinder", "name": "drum", "material": "steel", "point": [0, 0, 0],
             "axis": [0, 0, 1], "radius": 0.02, "side": "inside",
@@ -438,7 +439,7 @@ def test_motion_changed_between_steps_takes_effect():
     assert sim.wall_om[0, 2] == pytest.approx(4 * math.pi)
     mot["start"] = 1.0                                  # not started yet: at rest, angle 0
     sim.step(1)
-    assert sim.wall_om[0, 2] == 0.0 and sim._wall_state[0, 0] == 0.0
+    assert sim.wall_om[0, 2] == 0.0 and sim.wall_state[0, 0] == 0.0
 
 
 def test_wall_contact_force_vector_at_rest_and_sliding():

@@ -242,8 +242,8 @@ def test_list_rebuild_with_overflowing_scratch_rows_gives_the_same_lists(tmp_pat
         sim = Simulation(make_scene(parts, [wall, floor(z=-0.0001)], mats=[RICE, RIGID],
                                     effects=["hertz"], gravity=(0, 0, 0),
                                     extra_sim={"max_overlap_fraction": 1.9}), threads=1)
-        sim._pair_width = sim._wall_width = width
-        sim._rebuild()
+        sim.pair_width = sim.wall_width = width
+        sim.rebuild_lists()
         lists.append([a.copy() for a in (sim.pstart, sim.pj, sim.wstart, sim.wc_wall, sim.wc_elem)])
         if width == 1:
             assert np.diff(sim.pstart).max() > 1 and np.diff(sim.wstart).max() > 1   # overflowed

@@ -85,10 +85,11 @@ def test_observer_writes_contract_files(tmp_path, scene_data):
         with open(tmp_path / name) as fh:
             heads[name] = next(csv.reader(fh))
     assert heads["regions.csv"] == ["region", "contact_type", "contact_number", "mean_normal_force_N",
-                                    "mean_sliding_distance_m", "abrasion_rate_g_s"]
+                                    "mean_sliding_distance_m", "abrasion_rate_g_s",
+                                    "lifetime_sliding_distance_m", "contact_lifetime_s"]
     assert heads["porosity.csv"] == ["region", "porosity"]
     assert heads["timeseries.csv"][:3] == ["t", "mean_speed_m_s", "n_contacts"]
-    assert heads["velocity_pdf.csv"] == ["v_m_s", "density"]
+    assert heads["velocity_pdf.csv"] == ["v_m_s", "density", "impact_density"]
     assert heads["grain_wear.csv"] == ["grain", "volume_rate_m3_s"]
     with open(tmp_path / "regions.csv") as fh:
         rows = list(csv.DictReader(fh))

@@ -47,9 +47,9 @@ def test_parts_named_and_moving_as_specified():
         assert m["type"] == "rotate" and m["axis"] == [0.0, 0.0, 1.0] and m["point"] == [0.0, 0.0, 0.0]
         assert m["start"] == 0.6 and m["driven"]
     # at rest before the start, turning at 1400 rpm after it
-    sim._update_walls(0.3)
+    sim.update_walls(0.3)
     assert np.all(sim.wall_om == 0)
-    sim._update_walls(0.7)
+    sim.update_walls(0.7)
     om = 1400 * 2 * math.pi / 60
     for name in ("shaft", "screw", "ribs"):
         assert sim.wall_om[sim.wall_index(name)] == pytest.approx([0, 0, om])
@@ -86,8 +86,8 @@ def test_shipped_steady_state_fits_the_scene(rpm):
     meta = sim.initial_state_meta
     assert meta["n_bodies"] == 6000 and meta["rpm"] == 1400.0 and meta["fidelity"] == "paper"
     assert sim.n_active == 6000 and sim.t == 0.0
-    sim._rebuild()
-    sim._forces()
+    sim.rebuild_lists()
+    sim.compute_forces()
     # Table 2's soft rice overlaps deeply in the bed (up to ~0.7 x the end-sphere radius in the
     # paper run itself), but a rotor at the wrong angle would put ribs through grains (> 1)
     assert 0.05 < sim.sovl.max() < sim.max_overlap

@@ -62,7 +62,12 @@ def test_smoke_run_writes_contract_files(smoke):
                        ("porosity.csv", "region,porosity"), ("velocity_pdf.csv", "v_m_s,density"),
                        ("grain_wear.csv", "grain,volume_rate_m3_s")):
         with open(out / name) as fh:
-            assert fh.readline().strip() == cols, name
+            assert fh.readline().strip().startswith(cols), name     # the contracted columns first
+    assert on_disk["n_impacts_sampled"] > 0 and 0 <= on_disk["impact_share_above_breakage"] <= 1
+    with open(out / "regions.csv") as fh:
+        life = [float(r["lifetime_sliding_distance_m"]) for r in csv.DictReader(fh)
+                if r["contact_type"] == "pp" and r["lifetime_sliding_distance_m"]]
+    assert life and all(x > 0 for x in life)
     with open(out / "timeseries.csv") as fh:
         assert fh.readline().startswith("t,mean_speed_m_s,n_contacts")
     with open(out / "grain_wear.csv") as fh:

@@ -8,6 +8,7 @@ from click.testing import CliRunner
 from ricedem import Simulation
 from ricedem.cli import main as cli
 from ricedem.engine.state_file import StateFileError, read_state, write_state
+from ricedem.output.checkpoint import load_checkpoint, save_checkpoint
 from ricedem.scene import SceneError
 from ricedem.testing import floor, make_scene
 
@@ -43,7 +44,7 @@ def test_warm_start_puts_bodies_and_rotor_back(tmp_path):
     ang_a = 600 * 2 * math.pi / 60 * (0.004 - 0.002)
     assert b.wall_phase[1] == pytest.approx(ang_a, rel=1e-12)
     b.step(100)                                    # then it turns at its own rpm
-    assert b._wall_state[1, 0] == pytest.approx(ang_a + 150 * 2 * math.pi / 60 * 100 * 1e-5, rel=1e-9)
+    assert b.wall_state[1, 0] == pytest.approx(ang_a + 150 * 2 * math.pi / 60 * 100 * 1e-5, rel=1e-9)
     assert b.n_active == 24 and np.all(np.isfinite(b.bpos))
 
 
@@ -53,9 +54,9 @@ def test_phase_survives_checkpoint_resume(tmp_path):
     f = write_state(a, tmp_path / "s.npz")
     b = Simulation(_scene(tmp_path, rpm=300.0, initial_state=f))
     b.step(50)
-    b.save_checkpoint(tmp_path / "ck.npz")
+    save_checkpoint(b, tmp_path / "ck.npz")
     c = Simulation(_scene(tmp_path, rpm=300.0, initial_state=f))
-    c.load_checkpoint(tmp_path / "ck.npz")
+    load_checkpoint(c, tmp_path / "ck.npz")
     assert c.wall_phase[1] == b.wall_phase[1]
     b.step(50)
     c.step(50)

@@ -158,3 +158,17 @@ def test_screen_contacts_sorted_by_the_particle_side():
     assert res["contact_number"][2].tolist() == [0, 0, 1]
     assert res["by_type_g_s"]["ps"] == pytest.approx(0.04 * 1.0 * 1.0 / 50e6 * 1550e3)
     assert res["grain_volume_rate_m3_s"].tolist() == pytest.approx([0.04 / 50e6, 0.0])
+
+
+def test_mesh_wear_charges_sampled_triangle_contacts_only():
+    from types import SimpleNamespace
+
+    from ricedem.stats.archard import MeshWear
+    sim = SimpleNamespace(T=5, tri_wear=np.zeros(5), tri_offset=np.array([0, 0, 3, 5]), dt=1e-5)
+    # contacts: pair (wall -1), analytic wall 0 (element -1), triangle 1 of wall 2, triangle 1 twice
+    c = SimpleNamespace(wall=np.array([-1, 0, 2, 1, 1]), element=np.array([-1, -1, 1, 1, 1]),
+                        fn=np.array([9.0, 9.0, 2.0, 1.0, 3.0]), vt=np.array([9.0, 9.0, 0.5, 2.0, 1.0]))
+    MeshWear(sample_every=20).on_sample(sim, c)
+    w = 20 * 1e-5
+    assert np.allclose(sim.tri_wear, [0, (1.0 * 2.0 + 3.0 * 1.0) * w, 0, 0, 2.0 * 0.5 * w], rtol=1e-14)
+    MeshWear(20).on_sample(sim, None)                  # no "wear" effect: nothing sampled

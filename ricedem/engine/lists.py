@@ -1,0 +1,207 @@
+"""Neighbour lists: when to rebuild, the rebuild itself, and the pair kernel's scatter plan.
+
+Pairs come from a cell sort with cells of 2 rmax + skin; wall candidates from the analytic
+walls and from triangles binned in the same cells (static meshes once, moving ones at every
+rebuild). Every array of size S or P comes from the state's `Pool` (buffers.py). Works on an
+`EngineState` and its pool.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernels as K
+from . import neighbors as NB
+from .walls import wall_disp
+
+
+def need_rebuild(st) -> bool:
+    """True when a sphere may have moved (or a wall point may have come) more than the skin
+    since the last build, or a change (insertion, removal, relocation) asked for one."""
+    if st.force_rebuild:
+        return True
+    dmax = math.sqrt(st.dmax2)           # max of disp2, from first_half
+    if 2.0 * dmax > st.skin:
+        return True
+    if st.moving_walls and dmax + wall_disp(st) > st.skin:
+        return True
+    return False
+
+
+def scratch_width(seen: int, width: int) -> int:
+    """Width of the one-pass scratch rows for the next rebuild: grows (to 1.5 x the longest row
+    seen) after an overflow, never shrinks below 8; memory S x width x 4-8 bytes, transient."""
+    if seen > width:
+        return int(max(8, math.ceil(1.5 * seen)))
+    return width
+
+
+def alloc_pair_out(st, pool, P: int) -> None:
+    st.povl = pool.get("povl", P)
+    n = P if st.f_wear else 0
+    st.pfn = pool.get("pfn", n)
+    st.pvt = pool.get("pvt", n)
+    st.pvn = pool.get("pvn", n)
+    st.pnew = pool.get("pnew", n, (), np.int8)
+
+
+def alloc_wall_out(st, pool, E: int) -> None:
+    st.e_d = pool.get("e_d", E)
+    st.e_cp = pool.get("e_cp", E, (3,))
+    st.e_feat = pool.get("e_feat", E, (), np.int64)
+    st.e_del = pool.get("e_del", E)
+    st.wact = pool.get("wact", E, (), np.int8)
+    n = E if st.f_wear else 0
+    st.wfn = pool.get("wfn", n)
+    st.wvt = pool.get("wvt", n)
+    st.wvn = pool.get("wvn", n)
+    st.wnew = pool.get("wnew", n, (), np.int8)
+    st.wcp = pool.get("wcp", n, (3,))
+    st.wnrm = pool.get("wnrm", n, (3,))
+    st.wfv = pool.get("wfv", n, (3,))
+
+
+def plan_scatter(st, pool, cbound=None) -> None:
+    """Chunks and halo rows of the pair kernel for the current lists (neighbors.scatter_plan),
+    and the accumulator: one 64-byte row per sphere (kernels.AC_*) plus one per halo row.
+    Made after every rebuild, with chunks cut by the work at that moment, and on restore
+    with the saved chunk bounds `cbound` (the order of the force sums depends on them, so
+    a resumed run continues bit for bit)."""
+    S = st.S
+    P = len(st.pj)
+    if cbound is None:
+        cum = pool.get("row_work", S + 1, (), np.int64)
+        NB.row_work(st.pstart, st.pj, st.spos, st.srad, cum)
+        cbound = NB.chunk_bounds(cum, NB.n_chunks(P))
+    st.cbound = cbound
+    st.tgt = pool.get("tgt", P, (), np.int64)
+    st.hbase = pool.get("hbase", len(st.cbound), (), np.int64)
+    hj = pool.get("hj", P, (), np.int64)
+    H = int(NB.scatter_plan(st.pstart, st.pj, st.cbound, st.tgt, st.hbase, hj,
+                            pool.get("plan_mark", S, (), np.int64),
+                            pool.get("plan_slot", S, (), np.int64)))
+    st.hstart = pool.get("hstart", S + 1, (), np.int64)
+    st.hlist = pool.get("hlist", H, (), np.int64)
+    NB.transpose(hj[:H], S, st.hstart, st.hlist)
+    st.acc = pool.rows("acc", S + H, K.AC_WIDTH)
+
+
+def sort_bodies(st) -> None:
+    """Reorder bodies (and their spheres) in memory by the cell of their centre, so that
+    neighbours sit close together in every array the force kernels read (as LAMMPS' atom
+    sort). Inactive bodies go last in their old order, so factories insert the same ids."""
+    st.last_sort_step = st.step_count
+    nx, ny, nz = st.nc
+    c = np.floor((st.bpos - st.lo) * st.inv_h).astype(np.int64)
+    c = np.clip(c, 0, np.array([nx - 1, ny - 1, nz - 1]))
+    key = (c[:, 2] * ny + c[:, 1]) * nx + c[:, 0]
+    key = np.where(st.active, key, nx * ny * nz)
+    bp = np.argsort(key, kind="stable")
+    if np.array_equal(bp, np.arange(st.B)):
+        return
+    st.permute_bodies(bp)
+    st.n_sorts += 1
+
+
+def rebuild(st, pool, sort_every: int = 0) -> None:
+    """New pair and wall-candidate lists (and, every `sort_every` steps, a memory reorder)."""
+    if sort_every and st.step_count - st.last_sort_step >= sort_every:
+        sort_bodies(st)
+    S = st.S
+    par = st.n_rebuilds
+    sact = st.active[st.sbody]
+    nx, ny, nz = st.nc
+    cell = pool.get("cell", S, (), np.int64)
+    cstart = pool.get("cstart", nx * ny * nz + 1, (), np.int64)
+    order = pool.get("order", S, (), np.int64)
+    no = int(NB.cell_sort(st.spos, sact, st.lo, st.inv_h, nx, ny, nz, cell, cstart, order))
+    order = order[:no]
+    counts = pool.get("counts", S, (), np.int64, fill=0)
+    ps = pool.get("ps", no, (3,))
+    rs = pool.get("rs", no)
+    bs = pool.get("bs", no, (), np.int64)
+    NB.gather_sorted(order, st.spos, st.srad, st.sbody, ps, rs, bs)
+    dummy = np.zeros(0, np.int64)
+    nobuf = np.zeros((0, 1), np.int32)
+    # one pass into fixed-width scratch rows; the second (fill) pass only when a row overflowed
+    buf = pool.get("pair_rows", S, (st.pair_width,), np.int32)
+    NB.scan_pairs(False, ps, rs, bs, order, cell, cstart, nx, ny, nz, st.skin, counts,
+                  dummy, dummy, dummy, buf)
+    pstart = pool.double("pstart", par, S + 1)
+    pstart[0] = 0
+    np.cumsum(counts, out=pstart[1:])
+    P = int(pstart[-1])
+    pi = pool.double("pi", par, P)
+    pj = pool.double("pj", par, P)
+    cmax = int(counts.max()) if S else 0
+    if cmax <= st.pair_width:
+        NB.compact_rows(buf, counts, pstart, pi, pj)
+    else:
+        NB.scan_pairs(True, ps, rs, bs, order, cell, cstart, nx, ny, nz, st.skin, counts,
+                      pstart, pi, pj, nobuf)
+    st.pair_width = scratch_width(cmax, st.pair_width)
+    hist = pool.double("phist", par, P, (3,), np.float64)
+    touch = pool.double("ptouch", par, P, (), np.int8)
+    NB.transfer_pairs(st.pstart, st.pj, st.phist, st.ptouch, pstart, pj, hist, touch, st.reset)
+    st.pstart, st.pi, st.pj, st.phist, st.ptouch = pstart, pi, pj, hist, touch
+    alloc_pair_out(st, pool, P)
+    plan_scatter(st, pool)
+    if st.W:
+        _rebuild_walls(st, pool, cell, par)
+    st.sref[:] = st.spos
+    st.disp2[:] = 0.0
+    st.wall_state_ref[:] = st.wall_state
+    st.wall_geo_ref = st.wall_geo.copy()
+    st.reset[:] = False
+    st.force_rebuild = False
+    st.n_rebuilds += 1
+
+
+def _rebuild_walls(st, pool, cell, par) -> None:
+    """Wall-candidate lists: every (sphere, wall or triangle) within the skin."""
+    S = st.S
+    nx, ny, nz = st.nc
+    if st.T:
+        # static meshes are binned once; moving ones at every rebuild
+        mg = st.rmax + st.skin
+        if st.static_bins is None:
+            st.static_bins = NB.bin_triangles(st.tri_v, st.tri_static, st.lo, st.inv_h, nx, ny, nz, mg)
+        if len(st.tri_moving):
+            mb = NB.bin_triangles(st.tri_v, st.tri_moving, st.lo, st.inv_h, nx, ny, nz, mg)
+            tcstart, tclist = NB.merge_bins(st.static_bins[0], st.static_bins[1], mb[0], mb[1])
+        else:
+            tcstart, tclist = st.static_bins
+    else:
+        tcstart = np.zeros(nx * ny * nz + 1, np.int64)
+        tclist = np.zeros(0, np.int64)
+    wc = pool.get("wcounts", S, (), np.int64)      # written for every sphere
+    dummy_i = np.zeros(0, np.int64)
+    bw = pool.get("wall_rows", S, (st.wall_width,), np.int32)   # int32: half the memory
+    be = pool.get("elem_rows", S, (st.wall_width,), np.int32)
+    NB.wall_candidates(False, st.spos, st.srad, cell, st.wall_type, st.wall_geo,
+                       st.analytic_walls, tcstart, tclist, st.tri_v, st.skin,
+                       st.wstart, dummy_i, dummy_i, wc, st.tri_wall, bw, be)
+    wstart = pool.double("wstart", par, S + 1)
+    wstart[0] = 0
+    np.cumsum(wc, out=wstart[1:])
+    E = int(wstart[-1])
+    wc_wall = pool.double("wc_wall", par, E)
+    wc_elem = pool.double("wc_elem", par, E)
+    wmax = int(wc.max()) if S else 0
+    if wmax <= st.wall_width:
+        NB.compact_rows2(bw, be, wc, wstart, wc_wall, wc_elem)
+    else:
+        nb = np.zeros((0, 1), np.int32)
+        NB.wall_candidates(True, st.spos, st.srad, cell, st.wall_type, st.wall_geo,
+                           st.analytic_walls, tcstart, tclist, st.tri_v, st.skin,
+                           wstart, wc_wall, wc_elem, wc, st.tri_wall, nb, nb)
+    st.wall_width = scratch_width(wmax, st.wall_width)
+    whist = pool.double("whist", par, E, (3,), np.float64)
+    wside = pool.double("wside", par, E)
+    wtouch = pool.double("wtouch", par, E, (), np.int8)
+    NB.transfer_walls(st.wstart, st.wc_wall, st.wc_elem, st.whist, st.wside, st.wtouch,
+                      wstart, wc_wall, wc_elem, whist, wside, wtouch, st.reset)
+    st.wstart, st.wc_wall, st.wc_elem, st.whist, st.wside = wstart, wc_wall, wc_elem, whist, wside
+    st.wtouch = wtouch
+    alloc_wall_out(st, pool, E)
