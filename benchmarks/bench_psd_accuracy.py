@@ -3,9 +3,10 @@
 Prints two tables and can write them as JSON:
 
 1. accuracy per case (resolution, degradations, clusters, broken kernels,
-   backgrounds): kernels found, median |error| of the major axis (ImageJ's
-   area-equalised ellipse) and of the Feret length, scale error, D10/D30/D60
-   error, seconds per photo;
+   backgrounds, a scan of a scratched board): kernels found, median |error|
+   of the major axis (ImageJ's area-equalised ellipse) and of the Feret
+   length, scale error, D10/D30/D60 error, seconds per photo, objects
+   counted as debris;
 2. what accuracy costs in time on a 12-megapixel photo with ~300 kernels:
    sub-pixel vs pixel measurement, downscaling, splitting on/off.
 
@@ -35,7 +36,8 @@ from ricepsd.core import MeasureOptions, analyze  # noqa: E402
 from ricepsd.distribution import characteristic_sizes  # noqa: E402
 from ricepsd.io import read_image  # noqa: E402
 from ricepsd.segment import SegmentOptions  # noqa: E402
-from ricepsd.synth import make_photo, write_photo  # noqa: E402
+from ricepsd.synth import SCAN_18MP, make_photo, write_photo  # noqa: E402
+from ricemill.progress import say, track  # noqa: E402
 
 cv2.setNumThreads(1)
 
@@ -53,7 +55,12 @@ CASES = [
                                                    shadow=0.5, noise_sd=3.0, jpeg_quality=85)),
     ("black cloth, coin+cap+label, 12 px/mm", dict(px_per_mm=12.0, background="black_cloth", colour="white",
                                                   distractors=True, noise_sd=2.0)),
+    # a 300 dpi scan of paddy rice on a scratched black board, two 100 mm strips; the scratches per
+    # area of the 18 MP scan (3000 on 17.9 MP)
+    ("scan 300 dpi, scratched board, 2 strips", {k: v for k, v in SCAN_18MP.items() if k not in ("size", "n_kernels")}),
 ]
+# the reference of a case, when it is not the 15 mm square
+REFS = {"scan 300 dpi, scratched board, 2 strips": dict(ref_shape="strip", ref_mm=100.0)}
 
 
 def match(k: pd.DataFrame, truth: pd.DataFrame):
@@ -81,7 +88,7 @@ def score(photo, opts: MeasureOptions, repeat: int = 1):
            "major_err_pct": 100 * float(np.median(np.abs(m.major_mm / t.major_ij_mm - 1))) if len(t) else None,
            "feret_err_pct": 100 * float(np.median(np.abs(m.feret_mm / t.feret_mm - 1))) if len(t) else None,
            "scale_err_pct": 100 * (res.reference.mm_per_px / photo.meta["mm_per_px"] - 1),
-           "seconds": best, "cpu_seconds": best_cpu}
+           "seconds": best, "cpu_seconds": best_cpu, "n_debris": res.n_debris}
     got, want = characteristic_sizes(k.major_mm), characteristic_sizes(t.major_ij_mm)
     row["D_err_pct_max"] = max(abs(100 * (got[x] / want[x] - 1)) for x in ("D10", "D30", "D60")) \
         if got["D10"] and want["D10"] else None
@@ -99,14 +106,19 @@ def main(argv=None):
     a = ap.parse_args(argv)
     size, n = ((1600, 1200), 80) if a.quick else ((2400, 1800), 150)
     rows = []
-    print(f"{'case':44s} {'found':>9s} {'extra':>5s} {'major%':>7s} {'feret%':>7s} {'scale%':>7s} {'D%max':>6s} {'s/photo':>7s}")
-    for name, kw in CASES:
+    print(f"{'case':44s} {'found':>9s} {'extra':>5s} {'major%':>7s} {'feret%':>7s} {'scale%':>7s} {'D%max':>6s} {'s/photo':>7s} "
+          f"{'debris':>6s}")
+    for name, kw in track(CASES, desc="accuracy", unit="cases"):
+        if "scratches" in kw:
+            w0, h0 = SCAN_18MP["size"]
+            kw = dict(kw, scratches=round(kw["scratches"] * size[0] * size[1] / (w0 * h0)))
         ph = make_photo(size=size, n_kernels=n, seed=101, **kw)
-        r = score(ph, MeasureOptions(), repeat=1)
+        r = score(ph, MeasureOptions(**REFS.get(name, {})), repeat=1)
         r["case"] = name
         rows.append(r)
-        print(f"{name:44s} {r['found']:>4d}/{r['true']:<4d} {r['extra']:>5d} {fmt(r['major_err_pct']):>7s} "
-              f"{fmt(r['feret_err_pct']):>7s} {fmt(r['scale_err_pct']):>7s} {fmt(r['D_err_pct_max']):>6s} {r['seconds']:>7.2f}")
+        say(f"{name:44s} {r['found']:>4d}/{r['true']:<4d} {r['extra']:>5d} {fmt(r['major_err_pct']):>7s} "
+              f"{fmt(r['feret_err_pct']):>7s} {fmt(r['scale_err_pct']):>7s} {fmt(r['D_err_pct_max']):>6s} {r['seconds']:>7.2f} "
+              f"{r['n_debris']:>6d}")
 
     # the cost of accuracy on a 12 MP phone photo with ~300 kernels
     big = make_photo(size=(4000, 3000), n_kernels=300, px_per_mm=20.0, seed=202, cluster_fraction=0.2,
@@ -128,12 +140,12 @@ def main(argv=None):
     print(f"\n12 MP photo (4000x3000, {len(big.truth)} kernels, 20 px/mm, 20 % in clusters); JPEG decode {t_read:.2f} s")
     print("(seconds are CPU seconds of this process: on a shared machine wall time also counts other jobs)")
     print(f"{'variant':32s} {'found':>9s} {'major%':>7s} {'feret%':>7s} {'s analyse':>9s} {'s end-to-end':>12s}")
-    for name, o in variants:
+    for name, o in track(variants, desc="12 MP cost", unit="variants"):
         r = score(big, o, repeat=2)
         r["variant"] = name
         r["end_to_end_s"] = r["cpu_seconds"] + t_read
         cost.append(r)
-        print(f"{name:32s} {r['found']:>4d}/{r['true']:<4d} {fmt(r['major_err_pct']):>7s} {fmt(r['feret_err_pct']):>7s} "
+        say(f"{name:32s} {r['found']:>4d}/{r['true']:<4d} {fmt(r['major_err_pct']):>7s} {fmt(r['feret_err_pct']):>7s} "
               f"{r['cpu_seconds']:>9.2f} {r['end_to_end_s']:>12.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps({"machine": os.uname().nodename, "cpus": os.cpu_count(),

@@ -22,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import ricepsd  # noqa: E402
+from ricemill.progress import say, track  # noqa: E402
 
 # photo -> (mm per px estimate, manual count or None)
 PHOTOS = {
@@ -45,7 +46,7 @@ def main(argv=None):
         return
     rows = []
     print(f"{'photo':40s} {'kernels':>7s} {'manual':>6s} {'split':>5s} {'border':>6s} {'debris':>6s} {'rejected':>8s} {'s':>5s}")
-    for rel, (mpp, manual) in PHOTOS.items():
+    for rel, (mpp, manual) in track(PHOTOS.items(), total=len(PHOTOS), desc="real photos", unit="photos"):
         p = root / rel
         if not p.exists():
             continue
@@ -56,7 +57,7 @@ def main(argv=None):
         row = {"photo": rel, "kernels": int(im.n_kernels), "manual": manual, "split": int(res.kernels.split.sum()),
                "border": int(im.n_edge), "debris": int(im.n_debris), "rejected": int(im.n_rejected), "seconds": dt}
         rows.append(row)
-        print(f"{rel:40s} {row['kernels']:>7d} {'' if manual is None else manual:>6} {row['split']:>5d} {row['border']:>6d} "
+        say(f"{rel:40s} {row['kernels']:>7d} {'' if manual is None else manual:>6} {row['split']:>5d} {row['border']:>6d} "
               f"{row['debris']:>6d} {row['rejected']:>8d} {dt:>5.2f}")
     print(f"overlays in {a.out}/")
     if a.json:

@@ -11,11 +11,9 @@ Public API::
 The attributes are imported on first use, so that ``import ricepsd.cli`` (and
 ``ricepsd --help``) does not load OpenCV, scikit-image, numba or pandas.
 """
-try:
-    from importlib.metadata import version as _v
-    __version__ = _v("ricemill")
-except Exception:  # pragma: no cover - not installed
-    __version__ = "0.0.0"
+from ricemill.version import package_version
+
+__version__ = package_version()
 
 _LAZY = {
     "measure_images": "api", "MeasureResult": "api",

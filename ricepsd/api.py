@@ -14,14 +14,15 @@ from ricemill.jsonutil import json_default
 
 from . import distribution
 from .core import AnalysisError, MeasureOptions, analyze
-from .io import ImageReadError, collect_images, read_image, write_json
+from .io import ImageReadError, collect_images, read_image, write_imagej_rois, write_json
 from .segment import SegmentOptions
 
 KERNEL_COLUMNS = ["image", "kernel_id", "x_px", "y_px", "major_mm", "minor_mm", "feret_mm",
                   "min_feret_mm", "area_mm2", "aspect", "solidity", "split", "angle_deg"]
 IMAGE_COLUMNS = ["image", "status", "error", "mm_per_px", "ref_side_px", "n_kernels", "n_edge",
                  "n_debris", "n_rejected", "seconds", "n_ref_candidates", "ref_candidates", "ref_rel_uncertainty",
-                 "overlay"]
+                 "overlay", "rois"]
+ROI_FOLDER = "rois"
 
 
 @dataclass
@@ -97,7 +98,8 @@ def _reference_fields(ref, up: float) -> dict:
 
 
 def no_kernels_message(n_edge: int, n_debris: int, n_rejected: int, min_area_mm2: float) -> str:
-    return (f"no kernels found ({n_edge} object(s) on the border, {n_debris} debris under {min_area_mm2:g} mm^2, "
+    return (f"no kernels found ({n_edge} object(s) on the border, {n_debris} debris (specks under {min_area_mm2:g} mm^2 "
+            f"and threads thinner than a kernel), "
             f"{n_rejected} rejected); spread the kernels apart on a darker background, inside the frame")
 
 
@@ -134,18 +136,25 @@ def overlay_names(photos) -> dict[str, str]:
     return out
 
 
+def roi_set_name(overlay_name: str) -> str:
+    """The ImageJ ROI set's file name for a photo: its overlay name with ``.zip`` (``a_jpg.jpg`` -> ``a_jpg.zip``)."""
+    return str(Path(overlay_name).with_suffix(".zip"))
+
+
 def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str = "square",
                    ref_pick: str | None = None,
                    mm_per_px: float | None = None, dpi: float | None = None, metric: str = "major",
                    bin_mm: float = 0.25, jobs: int = 1, overlays: bool = True, progress: bool = False,
                    subpixel: bool = True, split: bool = True, downscale: float = 1.0,
                    min_area_mm2: float = 1.0, log=None, backend: str = "auto", scheduler: str | None = None,
-                   resume: bool = True) -> MeasureResult:
+                   resume: bool = True, imagej_rois: bool = False) -> MeasureResult:
     """Measure every kernel in the given photos or folders.
 
     Returns a :class:`MeasureResult` whose ``kernels``, ``images`` and
     ``psd`` tables and ``summary`` dict follow docs/contracts.md.  With ``out_dir``
-    the same are written there, plus ``overlays/`` and ``psd.png``.
+    the same are written there, plus ``overlays/`` and ``psd.png``, and with
+    ``imagej_rois`` each photo's kernel outlines as an ImageJ ROI set in
+    ``rois/`` (:func:`roi_set_name`; ROIs named by kernel id).
     A photo that cannot be measured (unreadable, no reference, references that
     disagree, no kernel) becomes an error row; it never stops the others.
     ``ref_pick`` chooses one of several references (``ricepsd.reference.PICKS``).
@@ -187,8 +196,10 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
             log(f"{p}: {why}")
     kernels: list[dict] = []
     outlines: dict = {}
-    want = bool(out_dir) and overlays
-    store = _PartStore(Path(out_dir) / "parts", (opts, want), log) if out_dir else None
+    want = bool(out_dir) and (overlays or imagej_rois)  # keep the outlines
+    # the outline kind is part of a stored result's identity: results stored when pixel-measured
+    # kernels were outlined by their convex hull are measured again, not reused as ROIs
+    store = _PartStore(Path(out_dir) / "parts", (opts, want, "pixel outlines traced"), log) if out_dir else None
     results: list = [None] * len(images)
     todo = []
     for n_, p in enumerate(images):
@@ -198,9 +209,9 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
         else:
             todo.append(n_)
     bar = None
-    if progress and len(todo) > 1:
-        from tqdm import tqdm
-        bar = tqdm(total=len(todo), unit="photo", desc="measuring")
+    if progress and len(todo) > 1:  # a bar on a terminal, plain lines in a log
+        from ricemill.progress import make_progress
+        bar = make_progress(len(todo), desc="measuring", unit="photos")
     tasks = [(images[n_], opts, want) for n_ in todo]
     if jobs and jobs > 1 or scheduler or backend not in ("auto", "serial"):
         from ricemill.jobs import run_jobs
@@ -222,12 +233,15 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
         bar.close()
     names = overlay_names(images) if want else {}
     for (row, ks, extra), p in zip(results, images):
-        row = dict(row, overlay="")
+        row = dict(row, overlay="", rois="")
         rows.append(row)
         kernels.extend(ks)
         if extra is not None:
             outlines[str(p)] = extra
-            row["overlay"] = names.get(str(p), "")
+            if overlays:
+                row["overlay"] = names.get(str(p), "")
+            if imagej_rois and ks and str(p) in names:
+                row["rois"] = roi_set_name(names[str(p)])
         if log is not None and row["status"] == "error":
             log(f"{row['image']}: {row['error']}")
     kdf = pd.DataFrame(kernels, columns=KERNEL_COLUMNS)
@@ -250,7 +264,7 @@ def measure_images(paths, *, out_dir=None, ref_mm: float = 15.0, ref_shape: str 
                "format_version": 1}
     result = MeasureResult(kdf, idf, summary, psd, Path(out_dir) if out_dir else None, outlines)
     if out_dir:
-        write_outputs(result, overlays=overlays)
+        write_outputs(result, overlays=overlays, imagej_rois=imagej_rois)
     return result
 
 
@@ -394,7 +408,7 @@ class _PartStore:
         os.replace(tmp, path)
 
 
-def write_outputs(result: MeasureResult, overlays: bool = True) -> None:
+def write_outputs(result: MeasureResult, overlays: bool = True, imagej_rois: bool = False) -> None:
     out = result.out_dir
     out.mkdir(parents=True, exist_ok=True)
     result.kernels.to_csv(out / "kernels.csv", index=False, float_format="%.6g")
@@ -412,3 +426,19 @@ def write_outputs(result: MeasureResult, overlays: bool = True) -> None:
         for img, (polys, refpoly) in result.outlines.items():
             ks = result.kernels[result.kernels["image"] == img]
             plots.overlay(img, polys, refpoly, ks, out / "overlays" / names[img])
+    if imagej_rois:
+        _write_roi_sets(result, out / ROI_FOLDER)
+
+
+def _write_roi_sets(result: MeasureResult, folder: Path) -> None:
+    """One ImageJ ROI set per photo with kernels: its outlines, each ROI named by its kernel id."""
+    names = {img: roi_set_name(n) for img, n in overlay_names(list(result.outlines)).items()}
+    if "rois" in result.images:
+        names.update({str(i): str(n) for i, n in zip(result.images["image"], result.images["rois"])
+                      if isinstance(n, str) and n})
+    folder.mkdir(exist_ok=True)
+    for img, (polys, _) in result.outlines.items():
+        ids = result.kernels.loc[result.kernels["image"] == img, "kernel_id"].tolist()
+        if not ids:
+            continue
+        write_imagej_rois(folder / names[img], polys, [str(int(k)) for k in ids])

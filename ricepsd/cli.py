@@ -33,6 +33,9 @@ def main():
 @click.option("--bin-mm", default=0.25, show_default=True, type=float, callback=_positive)
 @click.option("--jobs", "-j", default=1, show_default=True, type=click.IntRange(1, None))
 @click.option("--no-overlays", is_flag=True, help="Do not draw overlay pictures.")
+@click.option("--imagej-rois", is_flag=True,
+              help="Also write each photo's kernel outlines as an ImageJ ROI set, rois/<overlay name>.zip "
+                   "(Fiji: ROI Manager > More > Open), one ROI per kernel named by its kernel_id.")
 @click.option("--min-area-mm2", default=1.0, show_default=True, type=float,
               help="Bright objects smaller than this are debris.")
 @click.option("--no-split", is_flag=True, help="Do not split touching kernels.")
@@ -46,15 +49,15 @@ def main():
 @click.option("--fresh", is_flag=True, help="Measure every photo again, ignoring results stored in DIR/parts.")
 @click.option("--quiet", "-q", is_flag=True)
 def measure_cmd(paths, out_dir, ref_mm, ref_shape, ref_pick, mm_per_px, dpi, metric, bin_mm, jobs, no_overlays,
-                min_area_mm2, no_split, pixel, downscale, backend, scheduler, fresh, quiet):
+                imagej_rois, min_area_mm2, no_split, pixel, downscale, backend, scheduler, fresh, quiet):
     """Measure the kernels in photos or folders of photos (PATHS).
 
     Writes kernels.csv, images.csv, psd.csv, summary.json, psd.png and
-    overlays/ into --out.  Each photo's result is kept in --out/parts as soon
-    as it is measured; re-running the same command measures only the photos
-    still missing.  Exit status: 0 all photos measured, 3 some failed (a photo
-    without kernels, or whose references disagree, fails), 2 bad usage or no
-    kernel in any photo.
+    overlays/ (with --imagej-rois also rois/) into --out.  Each photo's
+    result is kept in --out/parts as soon as it is measured; re-running the
+    same command measures only the photos still missing.  Exit status: 0 all
+    photos measured, 3 some failed (a photo without kernels, or whose
+    references disagree, fails), 2 bad usage or no kernel in any photo.
     """
     from .api import measure_images
 
@@ -66,7 +69,7 @@ def measure_cmd(paths, out_dir, ref_mm, ref_shape, ref_pick, mm_per_px, dpi, met
                              mm_per_px=mm_per_px, dpi=dpi, metric=metric, bin_mm=bin_mm, jobs=jobs,
                              overlays=not no_overlays, progress=not quiet, subpixel=not pixel,
                              split=not no_split, downscale=downscale, min_area_mm2=min_area_mm2, log=err,
-                             backend=backend, scheduler=scheduler, resume=not fresh)
+                             backend=backend, scheduler=scheduler, resume=not fresh, imagej_rois=imagej_rois)
     except ValueError as exc:
         raise click.UsageError(str(exc))
     if len(res.images) == 0:

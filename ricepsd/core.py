@@ -9,9 +9,12 @@ import numpy as np
 
 from .measure import Outline, measure_pixels, measure_subpixel
 from .reference import Reference, ReferenceError, find_reference, from_scale
-from .segment import SegmentOptions, background, fill_holes, foreground, split_cluster, to_gray
+from .segment import (SegmentOptions, background, best_partition, detach_threads, fill_holes, foreground,
+                      quick_shape, to_gray)
 
 EXPECTED_KERNEL_AREA_MM2 = math.pi / 4 * 6.6 * 2.2  # used only when a photo has no clear single kernel
+MIN_THICKNESS_PX = 3.0  # below this an object is a line whatever the scale (see SegmentOptions.min_thickness_mm)
+THREAD_MIN_PX = 9.0     # the disc that cuts threads off kernels is at least this wide (blur widens any line)
 
 
 class AnalysisError(Exception):
@@ -49,22 +52,82 @@ class ImageAnalysis:
     threshold: float = float("nan")
 
 
-def _quick_shape(own: np.ndarray) -> tuple[float, float, float, float]:
-    """(area, solidity, moment aspect, rectangle fill) of a mask, pixel accuracy."""
-    cnts, _ = cv2.findContours(own.view(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    c = max(cnts, key=cv2.contourArea)
-    a = float(own.sum())
-    hull = cv2.convexHull(c)
-    ha = cv2.contourArea(hull) + 0.5 * cv2.arcLength(hull, True) + math.pi  # pixel-square hull
-    sol = min(a / ha, 1.0) if ha > 0 else 1.0
-    m = cv2.moments(own.view(np.uint8), binaryImage=True)
-    mu20, mu02, mu11 = m["mu20"] / a, m["mu02"] / a, m["mu11"] / a
-    d = math.sqrt((mu20 - mu02) ** 2 + 4 * mu11 ** 2)
-    l1, l2 = (mu20 + mu02 + d) / 2 + 1 / 12, (mu20 + mu02 - d) / 2 + 1 / 12
-    aspect = math.sqrt(l1 / max(l2, 1e-9))
-    (_, _), (rw, rh), _ = cv2.minAreaRect(c)
-    fill = a / max((rw + 1) * (rh + 1), 1.0)
-    return a, sol, aspect, fill
+def _objects(mask: np.ndarray, n: int, lab: np.ndarray, stats: np.ndarray, mpp: float,
+             so: SegmentOptions, res: ImageAnalysis) -> tuple[list[int], list[int]]:
+    """Labels of the objects worth a look, inside the frame and touching it; debris is counted.
+
+    Debris (``n_debris``): smaller than ``min_area_mm2``, or nowhere as
+    thick as ``min_thickness_mm`` (a scratch, a hair, a thread: no disc of
+    that diameter, rounded up to whole pixels, fits inside).  Area
+    and frame come from the component table, thickness from one erosion of
+    the whole mask, so thousands of specks cost no per-object work.
+    """
+    H, W = mask.shape
+    ids = np.arange(1, n)
+    big = ids[stats[1:, cv2.CC_STAT_AREA] >= so.min_area_mm2 / (mpp * mpp)]
+    if big.size:
+        t = max(so.min_thickness_mm / mpp, MIN_THICKNESS_PX)
+        k = int(math.ceil(t - 1e-9))
+        core = cv2.erode(mask.view(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+        thick = np.bincount(lab[core.view(bool)], minlength=n) > 0
+        big = big[thick[big]]
+    res.n_debris += int(n - 1 - big.size)
+    x, y, bw, bh = (stats[big, k] for k in range(4))
+    edge = (x == 0) | (y == 0) | (x + bw >= W) | (y + bh >= H)
+    return [int(i) for i in big[~edge]], [int(i) for i in big[edge]]
+
+
+def _one_part(m: np.ndarray) -> bool:
+    """Whether a mask is one connected part (others, if any, under a tenth of the largest)."""
+    n, _, st, _ = cv2.connectedComponentsWithStats(m.view(np.uint8), connectivity=8)
+    if n < 2:
+        return False
+    a = np.sort(st[1:, cv2.CC_STAT_AREA])
+    return a.size == 1 or a[-2] < 0.1 * a[-1]
+
+
+def _shapes(lab: np.ndarray, stats: np.ndarray, inside: list[int], edge: list[int], thread_px: float,
+            min_px: float, so: SegmentOptions, res: ImageAnalysis) -> list[tuple]:
+    """First pass: the shape of every object, with threads cut off.
+
+    An object that is not kernel-shaped (solidity below ``cluster_solidity``
+    or elongation above 5) may be a kernel with a scratch across it, or one
+    joined to the frame or to another kernel by a scratch: its threads are
+    cut off (:func:`detach_threads`), each piece left is an object of its
+    own, judged by its shape without the stubs of threads, and each thread
+    is counted as debris.  Objects (and pieces) touching the frame are
+    counted in ``n_edge``.
+    Returns ``(label, crop box, mask, area, solidity, aspect, rectangle fill,
+    thread mask or None)`` per object.
+    """
+    H, W = lab.shape
+    m = 4
+    info = []
+    n_inside = len(inside)
+    for k, i in enumerate(inside + edge):
+        x, y, bw, bh, _ = (int(v) for v in stats[i])
+        X0, Y0 = max(x - m, 0), max(y - m, 0)
+        X1, Y1 = min(x + bw + m, W), min(y + bh + m, H)
+        own = fill_holes(lab[Y0:Y1, X0:X1] == i)
+        a, sol, asp, fill = quick_shape(own)
+        if not (sol < so.cluster_solidity or asp > 5.0):
+            if k < n_inside:
+                info.append((i, (X0, Y0, X1, Y1), own, a, sol, asp, fill, None))
+            else:
+                res.n_edge += 1
+            continue
+        # not a kernel's shape: a scratch across a kernel, stubs of scratches, or a cluster
+        pieces, thread, n_threads = detach_threads(own, thread_px, min_px)
+        res.n_debris += n_threads   # a scratch across a kernel is debris like the specks of other scratches
+        for piece, core in pieces:
+            if ((X0 == 0 and piece[:, 0].any()) or (Y0 == 0 and piece[0].any())
+                    or (X1 == W and piece[:, -1].any()) or (Y1 == H and piece[-1].any())):
+                res.n_edge += 1
+                continue
+            # judged by its shape without the stubs of threads, unless the opening cut it in parts (a neck)
+            shape = quick_shape(core)[1:] if _one_part(core) else quick_shape(piece)[1:]
+            info.append((i, (X0, Y0, X1, Y1), piece, float(piece.sum())) + shape + (thread,))
+    return info
 
 
 def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysis:
@@ -92,36 +155,21 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
     H, W = gray.shape
     bg = background(gray, mpp, so)
     mask, thr, _ = foreground(gray, bg)
-    if ref.candidates:  # every reference candidate, used or not, is kept out of the kernels
-        rm = np.zeros(mask.shape, np.uint8)
-        cv2.fillPoly(rm, [np.round(c.polygon - 0.5).astype(np.int32) for c in ref.candidates], 1)
+    for c in ref.candidates:  # every reference candidate, used or not, is kept out of the kernels
+        q = np.round(c.polygon - 0.5).astype(np.int32)
+        x0, y0 = np.maximum(q.min(axis=0) - 5, 0)
+        x1, y1 = np.minimum(q.max(axis=0) + 6, (W, H))
+        rm = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.fillPoly(rm, [q - (x0, y0)], 1)
         rm = cv2.dilate(rm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
-        mask &= rm == 0
+        mask[y0:y1, x0:x1] &= rm == 0
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
     px2 = mpp * mpp
     res = ImageAnalysis(ref, [], [], threshold=thr)
-    min_px = so.min_area_mm2 / px2
-    cand = []
-    for i in range(1, n):
-        x, y, bw, bh, a = (int(v) for v in stats[i])
-        if a < min_px:
-            res.n_debris += 1
-            continue
-        if x == 0 or y == 0 or x + bw >= W or y + bh >= H:
-            res.n_edge += 1
-            continue
-        cand.append(i)
-    # first pass: shape of every candidate, typical single-kernel area
-    m = 4
-    info = []
-    for i in cand:
-        x, y, bw, bh, _ = (int(v) for v in stats[i])
-        X0, Y0 = max(x - m, 0), max(y - m, 0)
-        X1, Y1 = min(x + bw + m, W), min(y + bh + m, H)
-        lc = lab[Y0:Y1, X0:X1]
-        own = fill_holes(lc == i)
-        a, sol, asp, fill = _quick_shape(own)
-        info.append((i, (X0, Y0, X1, Y1), own, a, sol, asp, fill))
+    inside, edge = _objects(mask, n, lab, stats, mpp, so, res)
+    # the disc that cuts threads off: 0.35 mm, at least 9 px, at most 0.4 kernel widths (low resolution)
+    thread_px = min(max(so.thread_mm / mpp, THREAD_MIN_PX), 0.4 * so.kernel_width_mm / mpp)
+    info = _shapes(lab, stats, inside, edge, thread_px, so.min_area_mm2 / px2, so, res)
     # a whole kernel: the upper quartile of the clearly convex objects with a
     # kernel's elongation (broken kernels and fragments pull a median down;
     # side-by-side clusters are not convex, end-to-end ones too elongated)
@@ -134,7 +182,7 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
         typical_aspect = 3.0
     half_w = 0.5 * so.kernel_width_mm / mpp * math.sqrt(typical * px2 / EXPECTED_KERNEL_AREA_MM2)
     kid = 0
-    for i, (X0, Y0, X1, Y1), own, a, sol, asp, fill in info:
+    for i, (X0, Y0, X1, Y1), own, a, sol, asp, fill, thread in info:
         if a > so.max_object_factor * typical:
             res.n_rejected += 1
             res.rejected.append("object far larger than a kernel")
@@ -155,8 +203,10 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
         lc = lab[Y0:Y1, X0:X1]
         crop = gray[Y0:Y1, X0:X1]
         foreign = (lc > 0) & (lc != i)
+        if thread is not None:  # the threads cut off, and the other pieces of the object
+            foreign |= thread | ((lc == i) & ~own)
         if clustered and so.split:
-            pieces = _best_partition(own, crop, foreign, float(bg[(Y0 + Y1) // 2, (X0 + X1) // 2]),
+            pieces = best_partition(own, crop, foreign, float(bg[(Y0 + Y1) // 2, (X0 + X1) // 2]),
                                      typical, half_w, so)
             is_split = len(pieces) > 1
             if not is_split and a > so.cluster_area_factor * typical:
@@ -191,82 +241,3 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
             })
             res.outlines.append(o.polygon * up)
     return res
-
-
-def _piece_score(piece: np.ndarray, typical: float) -> float:
-    """+1 for a whole kernel, 0 for a kernel-like fragment (a broken kernel or half a kernel), -1 otherwise."""
-    a, sol, _, _ = _quick_shape(piece)
-    if not (0.3 * typical <= a <= 1.6 * typical and sol >= 0.88):
-        return -1.0
-    return 1.0 if a >= 0.55 * typical else 0.0
-
-
-def _best_partition(own, crop, foreign, bg_level, typical, half_w, so) -> list[np.ndarray]:
-    """Split a cluster by the method whose pieces look most like kernels.
-
-    Candidates: cuts between the outline's notches (:func:`split_concave`),
-    the distance/brightness watershed (:func:`split_cluster`) and no split at
-    all.  Each piece scores +1 when it has a whole kernel's area (0.55 to 1.6
-    typical kernels) and convexity (solidity >= 0.88), 0 when it is a
-    convex fragment of 0.3 to 0.55 kernels (a broken kernel, or half of one
-    cut by mistake), and -1 otherwise; the best total wins, ties going to the
-    notch cuts, then to fewer pieces.
-    """
-    from .measure import edge_levels
-    from .segment import split_concave
-
-    def is_cluster(m):
-        a_, sol_, _, _ = _quick_shape(m)
-        return a_ > so.cluster_area_factor * typical or sol_ < so.cluster_solidity
-
-    def watershed_parts():
-        lv = edge_levels(crop, own, foreign, bg_level)
-        return _merge_pieces(split_cluster(own, half_w, crop, lv, min_piece_px=0.15 * typical), typical)
-
-    concave = split_concave(own, half_w, is_cluster, min_piece_px=0.25 * typical, kernel_px=typical)
-    if len(concave) > 1 and all(_piece_score(p_, typical) == 1.0 for p_ in concave):
-        return concave  # every piece is a kernel: nothing can score higher
-    best, best_key = None, None
-    for rank, parts in enumerate((concave, watershed_parts(), [own])):
-        sc = sum(_piece_score(p_, typical) for p_ in parts)
-        key = (sc, -rank)
-        if best_key is None or key > best_key:
-            best, best_key = parts, key
-    return best
-
-
-def _merge_pieces(labels: np.ndarray, typical: float) -> list[np.ndarray]:
-    """Watershed pieces, with over-split ones merged back.
-
-    Two neighbouring pieces are merged when their union is convex (solidity of
-    the pixel hull >= 0.92) and not larger than 1.4 typical kernels, or when a
-    piece is smaller than 0.3 of a typical kernel (a fragment of a split, not
-    a kernel).
-    """
-    ids = [v for v in np.unique(labels) if v > 0]
-    pieces = [labels == v for v in ids]
-    k3 = np.ones((3, 3), np.uint8)
-    changed = True
-    while changed and len(pieces) > 1:
-        changed = False
-        order = sorted(range(len(pieces)), key=lambda j: pieces[j].sum())
-        for a_ in order:
-            pa = pieces[a_]
-            grown = cv2.dilate(pa.view(np.uint8), k3).astype(bool)
-            best = None
-            for b_ in range(len(pieces)):
-                if b_ == a_ or not (grown & pieces[b_]).any():
-                    continue
-                u = pa | pieces[b_]
-                ua, usol, _, _ = _quick_shape(u)
-                small = pa.sum() < 0.3 * typical
-                if small or (usol >= 0.92 and ua <= 1.4 * typical):
-                    if best is None or usol > best[1]:
-                        best = (b_, usol)
-            if best is not None:
-                b_ = best[0]
-                pieces[b_] = pieces[b_] | pa
-                del pieces[a_]
-                changed = True
-                break
-    return pieces

@@ -43,10 +43,12 @@ def _clean(sizes) -> np.ndarray:
 
 
 def quantile_hazen(sorted_sizes: np.ndarray, p: float) -> float:
-    """Empirical p-quantile (0 < p < 1) with Hazen positions and linear interpolation."""
-    n = sorted_sizes.size
-    pos = np.arange(1, n + 1, dtype=float) - 0.5
-    return float(np.interp(p * n, pos, sorted_sizes))
+    """Empirical p-quantile (0 < p < 1) with Hazen positions (i - 0.5) / n and linear interpolation.
+
+    numpy's ``method="hazen"`` (Hyndman and Fan's definition 5), clamped to the
+    smallest and largest size beyond the first and last position.
+    """
+    return float(np.quantile(sorted_sizes, p, method="hazen"))
 
 
 def _coefficients(d: dict) -> tuple[float | None, float | None]:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 
 def polygon_moments(xy: np.ndarray) -> tuple[float, float, float, float, float, float]:
@@ -102,44 +101,33 @@ def polygon_area(xy: np.ndarray) -> float:
     return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-@njit(cache=True)
-def _calipers(h):  # pragma: no cover - compiled
-    n = h.shape[0]
-    best = 0.0
-    bi = 0
-    bj = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            dx = h[j, 0] - h[i, 0]
-            dy = h[j, 1] - h[i, 1]
-            d = dx * dx + dy * dy
-            if d > best:
-                best = d
-                bi = i
-                bj = j
-    wmin = np.inf
-    for i in range(n):
-        k = i + 1 if i + 1 < n else 0
-        ex = h[k, 0] - h[i, 0]
-        ey = h[k, 1] - h[i, 1]
-        le = math.sqrt(ex * ex + ey * ey)
-        if le == 0.0:
-            continue
-        w = 0.0
-        for j in range(n):
-            c = abs(ex * (h[j, 1] - h[i, 1]) - ey * (h[j, 0] - h[i, 0])) / le
-            if c > w:
-                w = c
-        if w < wmin:
-            wmin = w
-    return math.sqrt(best), wmin, bi, bj
+def _calipers(h: np.ndarray) -> tuple[float, float, int, int]:
+    """Largest vertex distance (and its vertices i < j) and smallest width over the edges of a convex polygon.
+
+    Exhaustive and vectorised: every pair of vertices, every edge against every
+    vertex (a kernel outline's hull has one or two hundred vertices).  Of
+    several equal largest distances, the first pair in (i, j) order.
+    """
+    x, y = h[:, 0], h[:, 1]
+    dx = x[None, :] - x[:, None]          # [i, j] = h[j] - h[i]
+    dy = y[None, :] - y[:, None]
+    d = dx * dx + dy * dy
+    bi, bj = divmod(int(np.argmax(d)), h.shape[0])   # symmetric: the first maximum has i < j
+    e = np.roll(h, -1, axis=0) - h
+    le = np.sqrt(e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1])
+    ok = le != 0.0
+    if not ok.any():
+        return math.sqrt(float(d[bi, bj])), math.inf, bi, bj
+    ex, ey = e[ok, 0, None], e[ok, 1, None]
+    c = np.abs(ex * (y[None, :] - y[ok, None]) - ey * (x[None, :] - x[ok, None])).max(axis=1)
+    return math.sqrt(float(d[bi, bj])), float((c / le[ok]).min()), bi, bj
 
 
 def feret(xy: np.ndarray) -> tuple[float, float, float]:
     """(max caliper, min caliper, angle of the max caliper in degrees) of a point set.
 
-    Exhaustive over the convex hull's vertices (compiled; a kernel outline's
-    hull has a few hundred vertices at most).
+    Exhaustive over the convex hull's vertices (a kernel outline's hull has a
+    few hundred vertices at most).
     """
     h = convex_hull(xy)
     if h.shape[0] < 2:
@@ -152,3 +140,35 @@ def feret(xy: np.ndarray) -> tuple[float, float, float]:
     v = h[j] - h[i]
     ang = (-math.degrees(math.atan2(v[1], v[0]))) % 180.0
     return float(fmax), float(fmin), ang
+
+
+def mask_outline(mask: np.ndarray) -> np.ndarray:
+    """The outer boundary of a boolean mask along pixel edges: (n, 2) integer x, y corners.
+
+    This is the outline ImageJ traces around a particle: pixel (col, row)
+    covers [col, col+1) x [row, row+1), so the polygon's area is the pixel
+    count exactly (for one 8-connected object without holes; diagonal
+    neighbours stay joined, the outline passing through their shared corner
+    twice).  Of several objects, the largest.  Collinear vertices are dropped.
+    """
+    from skimage.measure import find_contours
+
+    m = np.asarray(mask, dtype=bool)
+    if not m.any():
+        return np.zeros((0, 2))
+    # On the mask at twice the resolution, the half-level contour runs along the
+    # pixel edges except for a quarter-pixel cut at each corner; rounding to whole
+    # pixels moves both ends of a cut onto the corner.
+    up = np.pad(np.kron(m, np.ones((2, 2), bool)), 1).astype(np.float64)
+    best, best_area = None, -1.0
+    for c in find_contours(up, 0.5, fully_connected="high"):
+        xy = np.round((c[:, ::-1] - 0.5) / 2.0)   # padded index j: fine pixel centre (j - 0.5) / 2
+        a = polygon_area(xy)
+        if a > best_area:
+            best, best_area = xy, a
+    p = best[:-1] if np.array_equal(best[0], best[-1]) else best
+    p = p[np.any(p != np.roll(p, 1, axis=0), axis=1)]            # repeated corners
+    d_in, d_out = p - np.roll(p, 1, axis=0), np.roll(p, -1, axis=0) - p
+    turn = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+    straight = (turn == 0) & ((d_in * d_out).sum(axis=1) > 0)
+    return p[~straight]

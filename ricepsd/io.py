@@ -68,7 +68,7 @@ def read_image(path) -> np.ndarray:
     try:
         with Image.open(p) as im:
             im.load()
-            im = ImageOps.exif_transpose(im)
+            ImageOps.exif_transpose(im, in_place=True)   # no copy of an upright photo
             mode = im.mode
             if mode in ("I;16", "I;16B", "I;16L", "I"):
                 a = np.asarray(im, dtype=np.float32)
@@ -78,7 +78,7 @@ def read_image(path) -> np.ndarray:
                 a = np.asarray(im, dtype=np.float32)
                 arr = np.repeat(a[:, :, None], 3, axis=2)
             else:
-                arr = np.asarray(im.convert("RGB"), dtype=np.uint8)
+                arr = np.asarray(im if mode == "RGB" else im.convert("RGB"), dtype=np.uint8)
     except UnidentifiedImageError:
         raise ImageReadError(f"not an image file that can be decoded (is it really a {p.suffix or 'picture'}?)") from None
     except OSError as exc:
@@ -99,3 +99,27 @@ def write_json(path, obj) -> None:
     os.replace(tmp, path)
 
 
+def write_imagej_rois(path, polygons, names) -> None:
+    """An ImageJ ROI set (the ``.zip`` that Fiji's ROI Manager opens): one polygon ROI per outline.
+
+    ``polygons`` are (n, 2) x, y arrays in the photo's pixels, ImageJ's frame
+    (pixel (col, row) covers [col, col+1) x [row, row+1)); float outlines are
+    stored with ImageJ's sub-pixel coordinates (float32), integer ones (traced
+    pixel outlines) as integers.  ``names[i]`` names the i-th ROI and its
+    entry ``<name>.roi``.  The file is replaced, never appended to.
+    """
+    from roifile import ROI_TYPE, ImagejRoi, roiwrite
+
+    rois = []
+    for poly, name in zip(polygons, names, strict=True):
+        p = np.asarray(poly)
+        if p.dtype.kind == "f" and np.array_equal(p, np.round(p)):
+            p = p.astype(np.int64)
+        r = ImagejRoi.frompoints(p, name=str(name))
+        r.roitype = ROI_TYPE.POLYGON
+        rois.append(r)
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.unlink(missing_ok=True)
+    roiwrite(tmp, rois, mode="w")
+    os.replace(tmp, path)

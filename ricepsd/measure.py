@@ -9,7 +9,8 @@ covers, instead of all or nothing as with a thresholded mask.
 
 Pixel mode reproduces ImageJ's Analyze Particles on the mask: moments of the
 pixel squares (each pixel adds 1/12 px^2 to the second moments) and calipers
-over the pixel corners.
+over the pixel corners; its outline is the traced pixel outline (ImageJ's,
+whole-pixel corners), whose area is the pixel count.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import cv2
 import numpy as np
 from skimage.measure import find_contours
 
-from .geometry import convex_hull, ellipse_imagej, feret, polygon_area, polygon_moments
+from .geometry import convex_hull, ellipse_imagej, feret, mask_outline, polygon_area, polygon_moments
 
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
@@ -79,10 +80,8 @@ def measure_pixels(own: np.ndarray, x0: int, y0: int) -> Outline:
     hull = convex_hull(corners)
     ha = polygon_area(hull) if hull.shape[0] >= 3 else 0.0
     sol = n / ha if ha > 0 else 1.0
-    corners[:, 0] += x0
-    corners[:, 1] += y0
-    return Outline(cx + x0, cy + y0, float(n), major, minor, ang, fmax, fmin, min(sol, 1.0),
-                   convex_hull(corners))
+    outline = mask_outline(own) + (x0, y0)   # the traced pixel outline: its area is n
+    return Outline(cx + x0, cy + y0, float(n), major, minor, ang, fmax, fmin, min(sol, 1.0), outline)
 
 
 def edge_levels(gray: np.ndarray, own: np.ndarray, others: np.ndarray, bg_fallback: float,
@@ -160,8 +159,3 @@ def measure_subpixel(gray: np.ndarray, own: np.ndarray, others: np.ndarray, x0: 
     poly[:, 0] = best[:-1, 1] - 1 + 0.5 + x0
     poly[:, 1] = best[:-1, 0] - 1 + 0.5 + y0
     return _from_polygon(poly)
-
-
-def measure_polygon(poly: np.ndarray) -> Outline:
-    """Measure an outline given directly as a polygon (x, y in px)."""
-    return _from_polygon(np.asarray(poly, dtype=float))

@@ -10,14 +10,16 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage as ndi
-from skimage.morphology import h_maxima
-from skimage.segmentation import watershed
+
+# scipy.ndimage and scikit-image are imported where they are used (splitting
+# clusters): a photo of separate kernels needs neither.
 
 
 @dataclass
 class SegmentOptions:
     min_area_mm2: float = 1.0        # smaller bright objects are debris (dust, bran, specks)
+    min_thickness_mm: float = 0.6    # thinner ones too (scratches, hairs, threads); kernels are 1.5-3.5 mm wide
+    thread_mm: float = 0.35          # lines narrower than this (or 9 px; at most 0.4 kernel widths) are cut off kernels
     background_mm: float = 12.0      # cell size of the background estimate (lighting varies slower)
     split: bool = True               # split touching kernels
     cluster_area_factor: float = 1.45  # objects this much larger than a typical kernel are clusters
@@ -77,8 +79,62 @@ def _fill_nan(a: np.ndarray) -> np.ndarray:
     bad = ~np.isfinite(a)
     if not bad.any():
         return a
-    idx = ndi.distance_transform_edt(bad, return_distances=False, return_indices=True)
-    return a[tuple(idx)]
+    near = _nearest_full(bad)
+    return a[near[..., 0], near[..., 1]]
+
+
+def _nearest_full(bad: np.ndarray) -> np.ndarray:
+    """(row, col) of the nearest cell that is not ``bad``, for every cell (exact Euclidean distance).
+
+    The two passes of Maurer, Qi and Raghavan's linear-time feature transform
+    (IEEE PAMI 25, 2003): down each column the nearest full row, then along
+    each row the lower envelope of the parabolas ``(r - i)^2 + (u - k)^2``.
+    Of equally near cells it picks the one ``scipy.ndimage.distance_transform_edt``
+    picks (the upper in a column, the earlier site of the envelope), so the
+    background is the same as with scipy, which the measuring command then
+    never imports.  The grid has one cell per 12 mm of the photo: plain loops
+    suffice.
+    """
+    H, W = bad.shape
+    near_r = np.full((H, W), -1, np.int64)
+    for j in range(W):
+        full = ~bad[:, j]
+        above, up = [-1] * H, -1
+        for i in range(H):
+            if full[i]:
+                up = i
+            above[i] = up
+        dn = -1
+        for i in range(H - 1, -1, -1):
+            if full[i]:
+                dn = i
+            u = above[i]
+            near_r[i, j] = dn if u < 0 else u if dn < 0 or i - u <= dn - i else dn
+    out = np.full((H, W, 2), -1, np.int64)
+    for i in range(H):
+        us: list[int] = []
+        fs: list[int] = []
+        rs: list[int] = []
+        for k in range(W):
+            r = int(near_r[i, k])
+            if r < 0:
+                continue
+            f = (r - i) ** 2
+            while len(us) >= 2:   # the last parabola is hidden by its neighbours: drop it
+                p, q = us[-1] - us[-2], k - us[-1]
+                if (p + q) * fs[-1] - q * fs[-2] - p * f - p * q * (p + q) > 0:
+                    us.pop(), fs.pop(), rs.pop()
+                else:
+                    break
+            us.append(k), fs.append(f), rs.append(r)
+        if not us:   # no full cell anywhere
+            continue
+        l = 0
+        for k in range(W):
+            while l < len(us) - 1 and fs[l] + (us[l] - k) ** 2 > fs[l + 1] + (us[l + 1] - k) ** 2:
+                l += 1
+            out[i, k] = (rs[l], us[l])
+    return out
 
 
 def foreground(gray: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -103,7 +159,52 @@ def foreground(gray: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, float, flo
 
 
 def fill_holes(m: np.ndarray) -> np.ndarray:
-    return ndi.binary_fill_holes(m)
+    """The mask with its holes filled: background not 4-connected to the border
+    (``scipy.ndimage.binary_fill_holes``, by one flood fill)."""
+    out = np.pad(m.astype(np.uint8), 1)
+    cv2.floodFill(out, None, (0, 0), 2, flags=4)
+    return (out != 2)[1:-1, 1:-1]
+
+
+def detach_threads(own: np.ndarray, width_px: float, min_piece_px: float
+                   ) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray | None, int]:
+    """Cut thin bright lines (scratches, hairs, threads) off an object.
+
+    An opening with a disc of ``width_px`` (rounded up to an odd number)
+    removes every part of the mask narrower than that.  Removed parts of at
+    least two diameters in area are threads; smaller ones (what a disc
+    cannot reach in a kernel's tip or corners, a thread's stub) stay with the
+    object.  Returns the pieces left (each at least ``min_piece_px``; the
+    object itself when there is no thread), each with its opened core (the
+    piece without stubs, for judging its shape), the pixels to mask out of
+    the pieces' measurement (``None`` without a thread) and the number of
+    threads (their connected parts).  The mask is the threads (with pieces
+    too small to keep) grown by a third of the disc: where a thread meets a
+    kernel, the opening keeps a little of the thread with the kernel, which
+    would otherwise bulge its outline.
+    """
+    d = 2 * int(round(0.5 * width_px)) + 1
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
+    m8 = own.view(np.uint8)
+    opened = cv2.morphologyEx(np.pad(m8, d), cv2.MORPH_OPEN, disc)[d:-d, d:-d]
+    rest = m8 & ~opened
+    n, lab, st, _ = cv2.connectedComponentsWithStats(rest, connectivity=8)
+    big = np.nonzero(st[1:, cv2.CC_STAT_AREA] >= 2 * d)[0] + 1
+    if big.size == 0:
+        return [(own, own & opened.view(bool))], None, 0
+    thread = np.isin(lab, big)
+    n, lab, st, _ = cv2.connectedComponentsWithStats((own & ~thread).view(np.uint8), connectivity=8)
+    pieces = []
+    for j in range(1, n):
+        if st[j, cv2.CC_STAT_AREA] >= min_piece_px:
+            piece = lab == j
+            pieces.append((piece, piece & opened.view(bool)))
+        else:
+            thread |= lab == j
+    n_threads = cv2.connectedComponents(thread.view(np.uint8), connectivity=8)[0] - 1
+    r = d // 3
+    grown = cv2.dilate(thread.view(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    return pieces, grown.view(bool), n_threads
 
 
 def split_cluster(own: np.ndarray, half_width_px: float, gray: np.ndarray | None = None,
@@ -122,8 +223,12 @@ def split_cluster(own: np.ndarray, half_width_px: float, gray: np.ndarray | None
       along the seam.
 
     Whichever finds more kernels wins; the caller merges pieces that are not
-    kernels (see ``core._merge_pieces``).
+    kernels (see ``merge_pieces``).
     """
+    from scipy import ndimage as ndi
+    from skimage.morphology import h_maxima
+    from skimage.segmentation import watershed
+
     dist = cv2.distanceTransform(np.pad(own, 1).view(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
     h = max(1.0, 0.3 * half_width_px)
     peaks = h_maxima(dist, h) & own
@@ -178,6 +283,8 @@ def _cut(own: np.ndarray, p, q) -> list[np.ndarray]:
     keep = np.argsort(sizes)[::-1][:2] + 1
     lab = np.where(np.isin(lab, keep), lab, 0)
     # give every pixel of the object to the nearest kept piece
+    from scipy import ndimage as ndi
+
     _, idx = ndi.distance_transform_edt(lab == 0, return_indices=True)
     full = lab[tuple(idx)]
     full[~own] = 0
@@ -254,3 +361,100 @@ def split_concave(own: np.ndarray, half_width_px: float, is_cluster, min_piece_p
     for piece in best[1]:
         out.extend(split_concave(piece, half_width_px, is_cluster, min_piece_px, kernel_px, depth + 1))
     return out
+
+
+# ------------------------------------------------------------------ choosing how to split a cluster
+def quick_shape(own: np.ndarray) -> tuple[float, float, float, float]:
+    """(area, solidity, moment aspect, rectangle fill) of a mask, pixel accuracy."""
+    cnts, _ = cv2.findContours(own.view(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    c = max(cnts, key=cv2.contourArea)
+    a = float(own.sum())
+    hull = cv2.convexHull(c)
+    ha = cv2.contourArea(hull) + 0.5 * cv2.arcLength(hull, True) + math.pi  # pixel-square hull
+    sol = min(a / ha, 1.0) if ha > 0 else 1.0
+    m = cv2.moments(own.view(np.uint8), binaryImage=True)
+    mu20, mu02, mu11 = m["mu20"] / a, m["mu02"] / a, m["mu11"] / a
+    d = math.sqrt((mu20 - mu02) ** 2 + 4 * mu11 ** 2)
+    l1, l2 = (mu20 + mu02 + d) / 2 + 1 / 12, (mu20 + mu02 - d) / 2 + 1 / 12
+    aspect = math.sqrt(l1 / max(l2, 1e-9))
+    (_, _), (rw, rh), _ = cv2.minAreaRect(c)
+    fill = a / max((rw + 1) * (rh + 1), 1.0)
+    return a, sol, aspect, fill
+
+
+def piece_score(piece: np.ndarray, typical: float) -> float:
+    """+1 for a whole kernel, 0 for a kernel-like fragment (a broken kernel or half a kernel), -1 otherwise."""
+    a, sol, _, _ = quick_shape(piece)
+    if not (0.3 * typical <= a <= 1.6 * typical and sol >= 0.88):
+        return -1.0
+    return 1.0 if a >= 0.55 * typical else 0.0
+
+
+def best_partition(own, crop, foreign, bg_level, typical, half_w, so) -> list[np.ndarray]:
+    """Split a cluster by the method whose pieces look most like kernels.
+
+    Candidates: cuts between the outline's notches (:func:`split_concave`),
+    the distance/brightness watershed (:func:`split_cluster`) and no split at
+    all.  Each piece scores +1 when it has a whole kernel's area (0.55 to 1.6
+    typical kernels) and convexity (solidity >= 0.88), 0 when it is a
+    convex fragment of 0.3 to 0.55 kernels (a broken kernel, or half of one
+    cut by mistake), and -1 otherwise; the best total wins, ties going to the
+    notch cuts, then to fewer pieces.
+    """
+    from .measure import edge_levels
+
+    def is_cluster(m):
+        a_, sol_, _, _ = quick_shape(m)
+        return a_ > so.cluster_area_factor * typical or sol_ < so.cluster_solidity
+
+    def watershed_parts():
+        lv = edge_levels(crop, own, foreign, bg_level)
+        return merge_pieces(split_cluster(own, half_w, crop, lv, min_piece_px=0.15 * typical), typical)
+
+    concave = split_concave(own, half_w, is_cluster, min_piece_px=0.25 * typical, kernel_px=typical)
+    if len(concave) > 1 and all(piece_score(p_, typical) == 1.0 for p_ in concave):
+        return concave  # every piece is a kernel: nothing can score higher
+    best, best_key = None, None
+    for rank, parts in enumerate((concave, watershed_parts(), [own])):
+        sc = sum(piece_score(p_, typical) for p_ in parts)
+        key = (sc, -rank)
+        if best_key is None or key > best_key:
+            best, best_key = parts, key
+    return best
+
+
+def merge_pieces(labels: np.ndarray, typical: float) -> list[np.ndarray]:
+    """Watershed pieces, with over-split ones merged back.
+
+    Two neighbouring pieces are merged when their union is convex (solidity of
+    the pixel hull >= 0.92) and not larger than 1.4 typical kernels, or when a
+    piece is smaller than 0.3 of a typical kernel (a fragment of a split, not
+    a kernel).
+    """
+    ids = [v for v in np.unique(labels) if v > 0]
+    pieces = [labels == v for v in ids]
+    k3 = np.ones((3, 3), np.uint8)
+    changed = True
+    while changed and len(pieces) > 1:
+        changed = False
+        order = sorted(range(len(pieces)), key=lambda j: pieces[j].sum())
+        for a_ in order:
+            pa = pieces[a_]
+            grown = cv2.dilate(pa.view(np.uint8), k3).astype(bool)
+            best = None
+            for b_ in range(len(pieces)):
+                if b_ == a_ or not (grown & pieces[b_]).any():
+                    continue
+                u = pa | pieces[b_]
+                ua, usol, _, _ = quick_shape(u)
+                small = pa.sum() < 0.3 * typical
+                if small or (usol >= 0.92 and ua <= 1.4 * typical):
+                    if best is None or usol > best[1]:
+                        best = (b_, usol)
+            if best is not None:
+                b_ = best[0]
+                pieces[b_] = pieces[b_] | pa
+                del pieces[a_]
+                changed = True
+                break
+    return pieces

@@ -177,7 +177,8 @@ def test_empty_and_single_kernel_photos_are_well_defined(tmp_path, n):
 
 
 def _no_kernel_error(row, min_area=1):
-    return (f"no kernels found ({row.n_edge} object(s) on the border, {row.n_debris} debris under {min_area} mm^2, "
+    return (f"no kernels found ({row.n_edge} object(s) on the border, {row.n_debris} debris (specks under {min_area} mm^2 "
+            f"and threads thinner than a kernel), "
             f"{row.n_rejected} rejected); spread the kernels apart on a darker background, inside the frame")
 
 

@@ -48,3 +48,29 @@ def test_feret_of_rectangle_and_ellipse():
     assert fmax == pytest.approx(50.0) and fmin == pytest.approx(30.0)
     fmax, fmin, _ = feret(ellipse_poly(30, 10, 0.7))
     assert fmax == pytest.approx(60, rel=1e-5) and fmin == pytest.approx(20, rel=1e-5)
+
+
+def test_mask_outline_is_the_traced_pixel_outline():
+    """Its area is the pixel count, also for diagonal neighbours and notches; vertices are pixel corners."""
+    import cv2
+    from scipy.ndimage import binary_fill_holes
+
+    from ricepsd.geometry import mask_outline, polygon_area
+
+    m = np.zeros((6, 7), bool)
+    m[1:3, 1:4] = True
+    assert sorted(map(tuple, mask_outline(m).tolist())) == [(1, 1), (1, 3), (4, 1), (4, 3)]  # 3 x 2 px
+    m = np.zeros((5, 5), bool)
+    m[1, 1] = m[2, 2] = True          # joined at a corner (8-connected)
+    assert polygon_area(mask_outline(m)) == 2
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        img = np.zeros((40, 40), np.uint8)
+        cv2.ellipse(img, (20, 20), (int(rng.integers(3, 15)), int(rng.integers(2, 10))),
+                    float(rng.uniform(0, 180)), 0, 360, 1, -1)
+        img &= (rng.random(img.shape) > 0.1).astype(np.uint8)   # ragged edges, notches, diagonal steps
+        n, lab = cv2.connectedComponents(img, connectivity=8)
+        own = binary_fill_holes(lab == 1 + int(np.argmax(np.bincount(lab.ravel())[1:])))
+        p = mask_outline(own)
+        assert polygon_area(p) == own.sum()
+        assert np.array_equal(p, np.round(p))

@@ -49,7 +49,7 @@ def test_moments_of_an_ellipse_match_the_analytic_values():
         assert len(h) > 1500
         brute = max(np.sqrt(((h[i:i + 500, None] - h[None]) ** 2).sum(-1)).max()
                     for i in range(0, len(h), 500))
-        assert s._diameter(h)[0] == pytest.approx(brute, rel=1e-12)
+        assert s.shapes._diameter(h)[0] == pytest.approx(brute, rel=1e-12)
 
 
 def test_rectangle_moments_feret_and_imagej_axes():

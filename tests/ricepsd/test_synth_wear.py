@@ -104,7 +104,7 @@ def test_volume_falls_at_the_gauss_bonnet_rate():
 
 
 def test_worn_outline_is_convex_closed_and_inside_the_original():
-    p = s._ccw(_rice(3))
+    p = s.shapes.ccw(_rice(3))
     for f in (0.08, 0.3):
         res = w.abrade(p, f, n_vertices=128)
         q = res.outline
@@ -151,8 +151,8 @@ def test_make_photo_wears_the_kernels_it_draws():
     plain = s.make_photo(**kw)
     worn = s.make_photo(**kw, wear_fraction=(0.08, 0.02))
     t = worn.truth
-    assert set(s._WEAR_COLUMNS) <= set(t.columns)
-    assert not set(s._WEAR_COLUMNS) & set(plain.truth.columns)
+    assert set(s.WEAR_COLUMNS) <= set(t.columns)
+    assert not set(s.WEAR_COLUMNS) & set(plain.truth.columns)
     assert "wear_fraction" not in plain.meta["params"]
     assert worn.meta["params"]["wear_fraction"] == [0.08, 0.02]
     # the same kernels as without wear, then worn; breaking comes after wear

@@ -1,0 +1,4 @@
+"""``python -m ricepsd.synth``."""
+from .cli import main
+
+raise SystemExit(main())
