@@ -73,9 +73,6 @@ class TriMesh:
         return f"TriMesh(name={self.name!r}, vertices={len(self.vertices)}, faces={len(self.faces)})"
 
     # ----------------------------------------------------------------- transforms
-    def translated(self, v) -> "TriMesh":
-        return TriMesh(self.vertices + np.asarray(v, float), self.faces.copy(), self.name)
-
     def rotated(self, axis, angle, point=(0.0, 0.0, 0.0)) -> "TriMesh":
         R = rotation_matrix(axis, angle)
         p = np.asarray(point, float)
