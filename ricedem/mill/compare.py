@@ -24,7 +24,8 @@ import pandas as pd
 from ricedem.stats.fit import fit_line
 
 Z = 2.0
-QUANTITIES = ("contact_number", "mean_normal_force_N", "mean_sliding_distance_m", "abrasion_rate_g_s")
+QUANTITIES = ("contact_number", "mean_normal_force_N", "mean_sliding_distance_m", "abrasion_rate_g_s",
+              "lifetime_sliding_distance_m")
 TYPES = ("pp", "pr", "ps")
 
 
@@ -45,8 +46,9 @@ def speed_table(runs: list[SpeedRun]) -> pd.DataFrame:
         if r.regions_err is not None:
             reg = reg.merge(r.regions_err, on=["region", "contact_type"], how="left")
         for q in QUANTITIES:
-            if f"{q}_err" not in reg:
-                reg[f"{q}_err"] = np.nan
+            for c in (q, f"{q}_err"):
+                if c not in reg:          # a run folder without the lifetime columns
+                    reg[c] = np.nan
         if r.porosity is not None:
             reg = reg.merge(r.porosity, on="region", how="left")
         else:
@@ -178,8 +180,12 @@ def scorecard(tab: pd.DataFrame, mill: pd.DataFrame, fit: dict | None = None) ->
     add("pp normal force per contact falls from region 1 to 8", "5.1.1, Fig. 8", v, t, "weighted slope over regions < 0 by > 2 SE, at every speed")
     v, t = with_speed("pp", "mean_normal_force_N")
     add("pp normal force per contact rises from the lowest to the highest speed", "5.1.1, Fig. 8", v, t, "region-mean difference > 0 by > 2 SE")
-    v, t = trend("pp", "mean_sliding_distance_m", -1)
-    add("pp sliding distance per contact falls from region 1 to 8", "5.1.1, Fig. 8", v, t, "weighted slope < 0 by > 2 SE, at every speed")
+    life = bool(np.all(np.isfinite(tab[tab.contact_type == "pp"]["lifetime_sliding_distance_m"])))
+    q = "lifetime_sliding_distance_m" if life else "mean_sliding_distance_m"
+    v, t = trend("pp", q, -1)
+    add("pp sliding distance per contact falls from region 1 to 8", "5.1.1, Fig. 8", v, t,
+        "weighted slope < 0 by > 2 SE, at every speed, of the sliding distance "
+        + ("over a contact's life" if life else "per contact and step (the runs have no lifetime column)"))
 
     def porosity_one(r):
         x, y, _ = _series(tab, r, "pp", "porosity")

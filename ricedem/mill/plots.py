@@ -40,7 +40,9 @@ def screen_pressure_png(rows: list[dict], path: Path) -> Path:
 SPEED_FIGURES = {"contact_number": ("contact number", 1.0, "Fig. 13"),
                  "mean_normal_force_N": ("normal force per contact, N", 1.0, "Figs. 8, 10, 11"),
                  "mean_sliding_distance_m": ("sliding distance per contact per step, um", 1e6, "Figs. 8, 10, 11"),
-                 "abrasion_rate_g_s": ("abrasion rate, g/s", 1.0, "")}
+                 "abrasion_rate_g_s": ("abrasion rate, g/s", 1.0, ""),
+                 "lifetime_sliding_distance_m": ("sliding distance over a contact's life, um", 1e6,
+                                                 "Figs. 8, 10, 11")}
 
 
 def speed_pngs(tab, out: Path) -> list[Path]:
