@@ -15,10 +15,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ricepsd import contract
+
 from .errors import InputError
 
 IMAGE_EXT = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
-METRIC_COLUMN = {"major": "major_mm", "feret": "feret_mm"}
+METRIC_COLUMN = contract.METRIC_COLUMN
 
 
 @dataclass
@@ -39,8 +41,8 @@ class PhotoSet:
 
     @property
     def widths_mm(self) -> np.ndarray | None:
-        if "minor_mm" in self.kernels:
-            return self.kernels["minor_mm"].to_numpy(dtype=float)
+        if contract.WIDTH_COLUMN in self.kernels:
+            return self.kernels[contract.WIDTH_COLUMN].to_numpy(dtype=float)
         return None
 
     @property
@@ -59,8 +61,8 @@ def check_photo_dir(path: Path, option: str) -> str:
                          "or a `ricepsd measure` output folder")
     if not path.is_dir():
         raise InputError(f"{option} {path}: not a folder; give the folder that holds the photos")
-    if (path / "kernels.csv").is_file():
-        _read_kernels(path / "kernels.csv", option, "major")  # header check only happens on read
+    if (path / contract.KERNELS_CSV).is_file():
+        _read_kernels(path / contract.KERNELS_CSV, option, "major")  # header check only happens on read
         return "table"
     if not list_images(path):
         raise InputError(f"{option} {path}: no photos (png, jpg, tif, bmp) and no kernels.csv in it; "
@@ -83,19 +85,19 @@ def _read_kernels(csv: Path, option: str, metric: str) -> pd.DataFrame:
 
 
 def read_table_set(path: Path, label: str, option: str, metric: str) -> PhotoSet:
-    kernels = _read_kernels(path / "kernels.csv", option, metric)
+    kernels = _read_kernels(path / contract.KERNELS_CSV, option, metric)
     images = None
-    if (path / "images.csv").is_file():
+    if (path / contract.IMAGES_CSV).is_file():
         try:
-            images = pd.read_csv(path / "images.csv")
+            images = pd.read_csv(path / contract.IMAGES_CSV)
         except Exception:
-            raise InputError(f"{option} {path / 'images.csv'}: not a readable CSV; rerun `ricepsd measure`") from None
+            raise InputError(f"{option} {path / contract.IMAGES_CSV}: not a readable CSV; rerun `ricepsd measure`") from None
     summary = None
-    if (path / "summary.json").is_file():
+    if (path / contract.SUMMARY_JSON).is_file():
         try:
-            summary = json.loads((path / "summary.json").read_text())
+            summary = json.loads((path / contract.SUMMARY_JSON).read_text())
         except (OSError, ValueError):
-            raise InputError(f"{option} {path / 'summary.json'}: not valid JSON; rerun `ricepsd measure`") from None
+            raise InputError(f"{option} {path / contract.SUMMARY_JSON}: not valid JSON; rerun `ricepsd measure`") from None
     return PhotoSet(label, path, "table", kernels, images, summary, metric, path, _failed(images))
 
 
@@ -122,6 +124,6 @@ def measure_set(path: Path, label: str, option: str, out_dir: Path, *, metric: s
         raise InputError(f"{option} {path}: {str(exc).splitlines()[0]}") from None
     kernels = res.kernels
     if METRIC_COLUMN[metric] not in kernels.columns and len(kernels) == 0:
-        kernels = pd.DataFrame(columns=[METRIC_COLUMN[metric], "minor_mm", "image"])
+        kernels = pd.DataFrame(columns=[METRIC_COLUMN[metric], contract.WIDTH_COLUMN, "image"])
     return PhotoSet(label, path, "photos", kernels, res.images, dict(res.summary), metric, out_dir,
                     _failed(res.images))

@@ -17,12 +17,8 @@ from .core import AnalysisError, MeasureOptions, analyze
 from .io import ImageReadError, collect_images, read_image, write_imagej_rois, write_json
 from .segment import SegmentOptions
 
-KERNEL_COLUMNS = ["image", "kernel_id", "x_px", "y_px", "major_mm", "minor_mm", "feret_mm",
-                  "min_feret_mm", "area_mm2", "aspect", "solidity", "split", "angle_deg"]
-IMAGE_COLUMNS = ["image", "status", "error", "mm_per_px", "ref_side_px", "n_kernels", "n_edge",
-                 "n_debris", "n_rejected", "seconds", "n_ref_candidates", "ref_candidates", "ref_rel_uncertainty",
-                 "overlay", "rois"]
-ROI_FOLDER = "rois"
+from .contract import (IMAGE_COLUMNS, IMAGES_CSV, KERNEL_COLUMNS, KERNELS_CSV, PSD_CSV, ROI_FOLDER,  # noqa: F401
+                       SUMMARY_JSON)
 
 
 @dataclass
@@ -411,10 +407,10 @@ class _PartStore:
 def write_outputs(result: MeasureResult, overlays: bool = True, imagej_rois: bool = False) -> None:
     out = result.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    result.kernels.to_csv(out / "kernels.csv", index=False, float_format="%.6g")
-    result.images.to_csv(out / "images.csv", index=False, float_format="%.6g")
-    result.psd.to_csv(out / "psd.csv", index=False, float_format="%.6g")
-    write_json(out / "summary.json", result.summary)
+    result.kernels.to_csv(out / KERNELS_CSV, index=False, float_format="%.6g")
+    result.images.to_csv(out / IMAGES_CSV, index=False, float_format="%.6g")
+    result.psd.to_csv(out / PSD_CSV, index=False, float_format="%.6g")
+    write_json(out / SUMMARY_JSON, result.summary)
     from . import plots
     plots.psd_figure(result.psd, result.summary, out / "psd.png")
     if overlays:

@@ -37,7 +37,11 @@ def test_good_folder_writes_every_file(folder, tmp_path):
     for col in "image,kernel_id,x_px,y_px,major_mm,minor_mm,feret_mm,area_mm2,aspect,solidity,split".split(","):
         assert col in k.columns
     assert len(k) == len(ph.truth) + len(ph2.truth)
+    from ricepsd import contract                 # what the readers (pipelines/photos.py) rely on
+    assert list(k.columns) == contract.KERNEL_COLUMNS
+    assert set(contract.METRIC_COLUMN.values()) | {contract.WIDTH_COLUMN} <= set(k.columns)
     im = pd.read_csv(o / "images.csv")
+    assert list(im.columns) == contract.IMAGE_COLUMNS
     assert list(im.columns[:9]) == "image,status,error,mm_per_px,ref_side_px,n_kernels,n_edge,n_debris,n_rejected".split(",")
     assert (im.status == "ok").all()
     psd = pd.read_csv(o / "psd.csv")
