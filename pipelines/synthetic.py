@@ -184,6 +184,10 @@ def write_dem_sweep(folder: Path, rpms=(700.0, 1050.0, 1400.0), **kw) -> Path:
         rates.append(seed_rate(r))
     x, y = np.asarray(rpms, float), np.asarray(rates)
     p1, p2 = np.polyfit(x, y, 1)
+    from ricedem.mill.sweep import write_comparison      # the tables and scorecard `ricedem sweep` writes
+    fit = {"p1": float(p1), "p2": float(p2), "r2": 1.0, "p1_err": abs(float(p1)) * 0.02}
+    comp = write_comparison(folder, [folder / f"rpm{float(r):g}" for r in rpms], list(rpms), fit, figures=False)
     (folder / "sweep.json").write_text(json.dumps(
-        {"format_version": 1, "rpm": list(rpms), "abrasion_rate_g_s": rates, "p1": p1, "p2": p2, "r2": 1.0}, indent=1))
+        {"format_version": 1, "rpm": list(rpms), "abrasion_rate_g_s": rates, "p1": p1, "p2": p2, "r2": 1.0,
+         "comparison": comp}, indent=1, default=float))
     return folder

@@ -40,6 +40,21 @@ def _overlay(ps, width: int = 640):
     return buf.getvalue(), f"{ps.label}: {pics[0].name} ({len(pics)} photo(s) in {d / 'overlays'})"
 
 
+def _num(x, digits=3) -> str:
+    return f"{x:.{digits}g}" if isinstance(x, (int, float)) and x == x else "n/a"
+
+
+def _num_err(s: dict, key: str, err_key: str, sub: str, digits: int) -> str:
+    v, e = (s.get(key) or {}).get(sub), (s.get(err_key) or {}).get(sub)
+    return _num(v, digits) + (f" ± {_num(e, 2)}" if isinstance(e, (int, float)) else "")
+
+
+def _share(share, n) -> str:
+    if not isinstance(share, (int, float)) or not isinstance(n, (int, float)) or not n:
+        return "n/a"
+    return f"{round(share * n):.0f} of {n:.0f}"
+
+
 def _f(e, digits=3) -> str:
     return e.fmt(digits) if isinstance(e, Estimate) else ("n/a" if e is None else str(e))
 
@@ -167,6 +182,24 @@ def write_report(out: Path, *, o, verdict, size_ev, before, after, ds, dem_info,
                 f"{'n/a' if cof is None else f'{cof:.3g}'}, lower / upper half "
                 f"{'n/a' if lou is None else f'{lou:.3g}'}; total {sp['total_normal_force_N']:.4g} N "
                 f"(regions.csv: {sp.get('regions_total_normal_force_N', float('nan')):.4g} N).")))
+        parts.append("<h3>The mill at each speed</h3>")
+        parts.append(table(("rpm", "abrasion rate, g/s", "shaft power, W", "flow through the chamber, g/s",
+                            "time per pass, s", "impacts: mean |vn|, m/s", "impacts above breakage"),
+                           [(f"{r.rpm:g}", _num_err(r.summary, "abrasion_rate_g_s", "abrasion_rate_err_g_s", "total", 4),
+                             _num_err(r.summary, "shaft_power_W", "shaft_power_err_W", "total", 3),
+                             _num((r.summary.get("grain_wear_circulation") or {}).get("mass_flow_g_s"), 3),
+                             _num((r.summary.get("grain_wear_circulation") or {}).get("mean_chamber_time_per_pass_s"), 3),
+                             _num(r.summary.get("impact_vn_mean_m_s"), 3),
+                             _share(r.summary.get("impact_share_above_breakage"), r.summary.get("n_impacts_sampled")))
+                            for r in runs], num_cols=(0, 1, 2, 3, 4, 5)))
+        card = ((ds.sweep or {}).get("comparison") or {}).get("scorecard") or []
+        if card:
+            parts.append("<h3>The seed's DEM findings on this sweep</h3>")
+            parts.append("<p>Each qualitative claim of the seed's sections 5.1-5.2, checked on the runs "
+                         "(scorecard.csv of <code>ricedem sweep</code>; holds / does not hold beyond two standard "
+                         "errors or by the stated test).</p>")
+            parts.append(table(("claim", "seed", "ours", "verdict", "decided by"),
+                               [(c["claim"], c["seed"], c["ours"], c["verdict"], c["decided_by"]) for c in card]))
         add_fig("fig03_timeseries", F.timeseries(runs), "Fig. 3 mean speed over time",
                 "Mean particle speed over time; statistics are averaged after the dotted line.")
         fit = ds.fit()

@@ -128,7 +128,12 @@ def velocity_pdf(runs, threshold=10.0):
         v = r.velocity_pdf["v_m_s"].to_numpy()
         d = r.velocity_pdf["density"].to_numpy()
         ok = v > 0
-        ax.plot(v[ok], d[ok], lw=1.4, label=f"{r.rpm:g} rpm")
+        line, = ax.plot(v[ok], d[ok], lw=1.4, label=f"{r.rpm:g} rpm, all sampled contacts")
+        if "impact_density" in r.velocity_pdf:
+            di = r.velocity_pdf["impact_density"].to_numpy(dtype=float)
+            if np.isfinite(di[ok]).any():
+                ax.plot(v[ok], di[ok], lw=1.2, ls="--", color=line.get_color(),
+                        label=f"{r.rpm:g} rpm, impacts (first contact step)")
     ax.axvline(threshold, color="crimson", ls="--", lw=1.2, label=f"breakage threshold {threshold:g} m/s")
     ax.set_xscale("log")
     ax.set_xlabel("relative normal velocity at contact, m/s")

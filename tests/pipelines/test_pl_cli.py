@@ -53,6 +53,9 @@ def test_end_to_end_with_dem_sweep(folders):
     assert refs and all(r.startswith(("data:image/png;base64,", "data:image/jpeg;base64,")) for r in refs)
     assert "http://" not in html and "https://" not in html and "<script" not in html
     assert "R²" in html and "10 m/s" in html
+    assert "The mill at each speed" in html
+    assert "DEM findings on this sweep" in html
+    assert "pp normal force per contact falls from region 1 to 8" in html
 
 
 def test_fragmented_sample(folders):
