@@ -35,7 +35,7 @@ from ricedem.stats.profile import slot_layout, slot_work
 
 from .dimensions import MillDimensions
 from . import state as state_file
-from .output import mill_summary, write_all
+from .output import mill_summary, write_all, write_residence
 
 BUILDER = "ricedem.mill.geometry:build_part"
 STATE_FILE = state_file.STATE_FILE
@@ -367,7 +367,10 @@ class MillObserver:
             extra["screen_pressure"] = sm.summary(res["screen_force_N"])
             cn, fn = res["contact_number"][:, 2], res["mean_normal_force_N"][:, 2]
             extra["screen_pressure"]["regions_total_normal_force_N"] = float(np.nansum(cn * fn))
+        resid = self.stats.residence(res["t_first"])
+        extra["residence"] = {k: v for k, v in resid.items() if k != "times_s"}
         summary = mill_summary(res, steady, extra)
+        write_residence(self.out, resid["times_s"])
         write_all(self.out, res, self.timeseries, summary,
                   convergence=conv[1] if conv is not None else None,
                   profile=profile["rows"] if profile is not None else None, screen=screen)

@@ -108,6 +108,13 @@ def write_profile(out: Path, rows: list[dict]) -> None:
            [[r[k] if k == "slot" else _fmt(r[k]) for k in PROFILE_COLUMNS] for r in rows])
 
 
+def write_residence(out: Path, times_s) -> None:
+    """residence_times.csv: the time in the chamber (s) of each pass completed in the averaging
+    window, from the bottom of region 1 to above the last region."""
+    out.mkdir(parents=True, exist_ok=True)
+    _write(out / "residence_times.csv", ["residence_s"], [[_fmt(x)] for x in times_s])
+
+
 def write_timeseries(out: Path, rows: list[dict]) -> None:
     if not rows:
         raise ValueError("write_timeseries: no rows")

@@ -91,6 +91,12 @@ class ContactStatistics:
         self._wear_all: list[np.ndarray] = []    # m3/s per type over the whole mill (+ other)
         self._grains_in: list[np.ndarray] = []   # grains per region (centre of mass)
         self._grains_t: list[float] = []
+        # residence: each grain's zone at its last sample (-2 unknown, 0 below the chamber,
+        # 1 in it, 2 above it), when it entered from below, and the passes it completed
+        self._zone = np.full(self.n_grains, -2, np.int8)
+        self._since = np.full(self.n_grains, np.nan)
+        self._passes: list[tuple[float, float]] = []     # (exit time, time in the chamber), s
+        self._returns: list[float] = []                  # times a grain fell back out of the bottom
         # per-grain wear and the |vn| histogram are kept in chunks of samples,
         # so that the averaging can start at a chunk boundary chosen later
         # (the steady state is detected at the end of the run)
@@ -214,11 +220,41 @@ class ContactStatistics:
             self._grains_in.append(self.regions.counts(greg).astype(np.float64))
             self._grains_t.append(float(t))
             if grain_ids is not None:
-                ids = np.asarray(grain_ids, dtype=np.int64)[greg >= 0]
+                gid = np.asarray(grain_ids, dtype=np.int64)
+                ids = gid[greg >= 0]
                 self._chunk_presence += np.bincount(ids, minlength=self.n_grains)[: self.n_grains]
+                self._track_passes(float(t), gid, greg, np.asarray(grain_pos, dtype=np.float64)[:, 2])
         self.t.append(float(t))
         if len(self.t) - self._chunk_first >= self.chunk_samples:
             self.close_chunk()
+
+    def _track_passes(self, t: float, gid, greg, z) -> None:
+        """Residence: a pass starts when a grain seen below region 1 is next seen in the chamber
+        and ends when it is next seen above region n (a grain that falls back out of the bottom
+        ends its pass unfinished). Times are those of the samples (one sample interval apart)."""
+        r = self.regions
+        zone = np.where(greg >= 0, 1, np.where(z < r.z0, 0, np.where(z >= r.z0 + r.n * r.dz, 2, -1)))
+        prev = self._zone[gid]
+        entered = (prev == 0) & (zone == 1)
+        self._since[gid[entered]] = t
+        done = (prev == 1) & (zone == 2) & np.isfinite(self._since[gid])
+        for g in gid[done]:
+            self._passes.append((t, t - float(self._since[g])))
+        back = (prev == 1) & (zone == 0)
+        self._returns.extend([t] * int(back.sum()))
+        self._since[gid[done | back]] = np.nan
+        self._zone[gid] = np.where(zone == -1, prev, zone)   # beside the chamber: keep the last zone
+
+    def residence(self, t_from: float = -np.inf) -> dict:
+        """Passes completed from `t_from` on: their number, mean, median, 10th and 90th percentile
+        time in the chamber, the times (s), and the grains that fell back out of the bottom."""
+        d = np.array([p[1] for p in self._passes if p[0] >= t_from])
+        n_back = sum(1 for x in self._returns if x >= t_from)
+        if not len(d):
+            return {"n_passes": 0, "n_returned_below": n_back, "times_s": d}
+        return {"n_passes": int(len(d)), "n_returned_below": n_back, "mean_s": float(d.mean()),
+                "median_s": float(np.median(d)), "p10_s": float(np.percentile(d, 10)),
+                "p90_s": float(np.percentile(d, 90)), "times_s": d}
 
     def axial_torque(self, wall, point, force) -> np.ndarray:
         """Torque (N m) of the contact forces on each driven part about the shaft axis, and their sum."""

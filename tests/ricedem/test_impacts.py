@@ -90,3 +90,18 @@ def test_statistics_keep_the_impact_distribution_apart():
     pp = 0                                             # TYPE_NAMES order: pp, pr, ps
     assert res["lifetime_sliding_distance_m"][0, pp] == pytest.approx(3 * 0.1 * 1e-5)
     assert res["contact_lifetime_s"][0, pp] == pytest.approx(3 * 1e-5)
+
+
+def test_residence_counts_passes_from_the_bottom_to_the_top():
+    regions = Regions(z0=0.0, dz=1.0, n=1, apothem=1.0)
+    st = ContactStatistics(regions, ["screen"], n_grains=3, dt=1e-5)
+    # grain 0 enters at t=1 and leaves at the top at t=3; grain 1 enters and falls back out;
+    # grain 2 starts inside (no known entry): no pass
+    zs = {0: [-0.5, 0.5, 0.5, 1.5], 1: [-0.5, 0.5, -0.5, -0.5], 2: [0.5, 0.5, 1.5, 1.5]}
+    for k in range(4):
+        pos = np.array([[0.0, 0.0, zs[g][k]] for g in range(3)])
+        st.add_sample(float(k), [0], [1], [-1], [[0, 0, 0.5]], [1.0], [0.1], [0.1], grain_pos=pos,
+                      grain_ids=[0, 1, 2], new=[False])
+    r = st.residence()
+    assert r["n_passes"] == 1 and r["mean_s"] == 2.0 and r["n_returned_below"] == 1
+    assert st.residence(t_from=3.5)["n_passes"] == 0

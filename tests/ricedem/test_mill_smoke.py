@@ -64,6 +64,7 @@ def test_smoke_run_writes_contract_files(smoke):
         with open(out / name) as fh:
             assert fh.readline().strip().startswith(cols), name     # the contracted columns first
     assert on_disk["n_impacts_sampled"] > 0 and 0 <= on_disk["impact_share_above_breakage"] <= 1
+    assert on_disk["residence"]["n_passes"] >= 0 and (out / "residence_times.csv").is_file()
     with open(out / "regions.csv") as fh:
         life = [float(r["lifetime_sliding_distance_m"]) for r in csv.DictReader(fh)
                 if r["contact_type"] == "pp" and r["lifetime_sliding_distance_m"]]
