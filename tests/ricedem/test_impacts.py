@@ -7,7 +7,10 @@ from ricedem import Simulation
 from ricedem.stats import ContactStatistics, Regions
 from ricedem.testing import floor, make_scene, sphere
 
-EFF = ["hertz_mindlin", "coulomb_friction", "wear"]
+# the effect set other default tests compile too (a new flag combination costs a compilation);
+# gravity stays an effect with a zero vector
+EFF = ["hertz_mindlin", "coulomb_friction", "gravity", "wear"]
+G0 = (0.0, 0.0, 0.0)
 R = 1.1e-3
 
 
@@ -22,7 +25,7 @@ def _first_contact(sim, max_steps=2000):
 
 def test_wall_impact_is_new_once_at_the_speed_of_approach():
     v0 = 2.0                                            # no gravity: |vn| stays v0 until contact
-    sc = make_scene([sphere([0, 0, R + 1e-5], vel=(0, 0, -v0))], [floor()], effects=EFF, dt=1e-6)
+    sc = make_scene([sphere([0, 0, R + 1e-5], vel=(0, 0, -v0))], [floor()], effects=EFF, dt=1e-6, gravity=G0)
     sim = Simulation(sc)
     c = _first_contact(sim)
     assert c.new.tolist() == [True]
@@ -36,7 +39,7 @@ def test_wall_impact_is_new_once_at_the_speed_of_approach():
 def test_pair_impact_is_new_once_at_the_relative_speed():
     v = 1.5
     sc = make_scene([sphere([-R - 2e-5, 0, 0], vel=(v, 0, 0)), sphere([R + 2e-5, 0, 0], vel=(-v, 0, 0))],
-                    [], effects=EFF, dt=1e-6, gravity=(0, 0, 0))
+                    [], effects=EFF, dt=1e-6, gravity=G0)
     sim = Simulation(sc)
     c = _first_contact(sim)
     assert c.new.tolist() == [True] and c.vn[0] == pytest.approx(2 * v, rel=1e-3)
@@ -44,6 +47,7 @@ def test_pair_impact_is_new_once_at_the_relative_speed():
     assert sim.contacts().new.tolist() == [False]
 
 
+@pytest.mark.slow
 def test_newness_does_not_need_a_tangential_spring():
     sc = make_scene([sphere([0, 0, R + 1e-5], vel=(0, 0, -1.0))], [floor()], effects=["hertz", "wear"],
                     dt=1e-6, gravity=(0, 0, 0))
@@ -56,7 +60,7 @@ def test_newness_does_not_need_a_tangential_spring():
 def test_newness_survives_list_rebuilds_and_a_checkpoint():
     v = 1.5
     sc = make_scene([sphere([-R - 2e-5, 0, 0], vel=(v, 0, 0)), sphere([R + 2e-5, 0, 0], vel=(-v, 0, 0))],
-                    [], effects=EFF, dt=1e-6, gravity=(0, 0, 0))
+                    [], effects=EFF, dt=1e-6, gravity=G0)
     sim = Simulation(sc)
     _first_contact(sim)
     sim.rebuild_lists()
