@@ -1,6 +1,7 @@
 """`simulate_scene`: the plain function behind `ricedem simulate` (scene -> run folder)."""
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -84,35 +85,32 @@ def simulate_scene(scene: Scene, out_dir, duration=None, rpm=None, resume=False,
             writer.frame(sim)
     remaining = total - sim.t
     share = CoreShare(cores=sim.threads) if threads is None and sim.threads > 1 else None
-    if share is not None:              # no --threads: share the cores with other runs (ricemill.cores)
-        share.__enter__()
-        sim.set_threads(share.threads())
-        sim.add_callback(lambda s: s.set_threads(share.threads()), every=50)
-    try:
-        if remaining > 0.5 * sim.dt:
-            sim.run(remaining, observers=observers, sample_every=sample_every, progress=progress,
-                    on_checkpoint=(lambda s: save_checkpoint(s, ck)) if ck_every > 0 else None,
-                    checkpoint_every=ck_every,
-                    on_frame=writer.frame if writer else None, frame_every=vtk)
-    except ValueError as exc:
-        if isinstance(exc, SceneError):
+    with share if share is not None else contextlib.nullcontext():
+        if share is not None:              # no --threads: share the cores with other runs (ricemill.cores)
+            sim.set_threads(share.threads())
+            sim.add_callback(lambda s: s.set_threads(share.threads()), every=50)
+        try:
+            if remaining > 0.5 * sim.dt:
+                sim.run(remaining, observers=observers, sample_every=sample_every, progress=progress,
+                        on_checkpoint=(lambda s: save_checkpoint(s, ck)) if ck_every > 0 else None,
+                        checkpoint_every=ck_every,
+                        on_frame=writer.frame if writer else None, frame_every=vtk)
+        except ValueError as exc:
+            if isinstance(exc, SceneError):
+                raise
+            # an observer refusing the run's outcome (e.g. too short for its statistics)
+            write_particles_csv(sim, out / "particles_final.csv")
+            write_summary(sim, out / "summary.json", {"status": "observer_error", "error": str(exc)})
+            raise SceneError(str(exc)) from None
+        except InstabilityError as exc:
+            lg = exc.last_good
+            if lg is not None:
+                write_state_csv(out / "last_good_particles.csv", lg["bpos"], lg["bvel"], lg["bomega"], lg["active"],
+                                lg.get("body_id"))
+                np.savez(out / "last_good_state.npz", **lg)
+            write_summary(sim, out / "summary.json", {"status": "unstable", "error": str(exc),
+                                                      "last_good_t": None if lg is None else float(lg["t"])})
             raise
-        # an observer refusing the run's outcome (e.g. too short for its statistics)
-        write_particles_csv(sim, out / "particles_final.csv")
-        write_summary(sim, out / "summary.json", {"status": "observer_error", "error": str(exc)})
-        raise SceneError(str(exc)) from None
-    except InstabilityError as exc:
-        lg = exc.last_good
-        if lg is not None:
-            write_state_csv(out / "last_good_particles.csv", lg["bpos"], lg["bvel"], lg["bomega"], lg["active"],
-                            lg.get("body_id"))
-            np.savez(out / "last_good_state.npz", **lg)
-        write_summary(sim, out / "summary.json", {"status": "unstable", "error": str(exc),
-                                                  "last_good_t": None if lg is None else float(lg["t"])})
-        raise
-    finally:
-        if share is not None:
-            share.__exit__(None, None, None)
     if writer is not None:
         if not writer.frames or writer.frames[-1][0] < sim.t - 0.5 * sim.dt:
             writer.frame(sim)           # the end state, when the interval does not divide the run
