@@ -18,6 +18,8 @@ EFFECTS = {
     "rolling_friction_cdt": "LIGGGHTS cdt rolling friction",
     "gravity": "body force m g",
     "wear": "per-contact F_n, |v_t| bookkeeping for wear statistics",
+    "shared_damping": "multi-sphere correction: the n contacts that two bodies (or a body and a "
+                      "wall) share split the body mass among their dashpots (m*/n each)",
 }
 DEFAULT = ("hertz_mindlin", "coulomb_friction", "gravity")
 ROLL_NONE, ROLL_EDEM_A, ROLL_CDT = 0, 1, 2
@@ -47,6 +49,7 @@ class KernelFlags:
     roll: int       # ROLL_NONE, ROLL_EDEM_A or ROLL_CDT
     wear: bool      # per-contact F_n, |v_t|, |v_n| and per-sphere work sums
     grav: bool      # body force
+    share: bool = False  # dashpots of the contacts of one body pair share its mass
 
     @classmethod
     def of(cls, effects) -> "KernelFlags":
@@ -54,4 +57,4 @@ class KernelFlags:
         roll = ROLL_EDEM_A if "rolling_friction" in eff else (
             ROLL_CDT if "rolling_friction_cdt" in eff else ROLL_NONE)
         return cls(tang="hertz_mindlin" in eff, cap="coulomb_friction" in eff, roll=roll,
-                   wear="wear" in eff, grav="gravity" in eff)
+                   wear="wear" in eff, grav="gravity" in eff, share="shared_damping" in eff)

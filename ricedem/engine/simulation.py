@@ -192,12 +192,13 @@ class Simulation(EngineState):
         deepest overlap / radius (max of sovl)."""
         dt = self.dt
         fl = self.flags
-        K.call(K.pair_forces, 4, fl.tang, fl.cap, fl.roll, fl.wear, self.cbound,
+        pshare, wshare = self.share_factors() if fl.share else (self.no_share, self.no_share)
+        K.call(K.pair_forces, 5, fl.tang, fl.cap, fl.roll, fl.wear, fl.share, self.cbound,
                self.tgt, self.hbase, self.pstart, self.pj, self.phist, self.spos, self.srad,
                self.sbody, self.smat, self.svel, self.bomega, self.bmass, self.binvI,
                self.tab, self.attract, dt, self.acc, self.povl, self.pfn, self.pvt, self.pvn, self.pnew,
-               self.ptouch)
-        return K.call(K.sphere_forces, 4, fl.tang, fl.cap, fl.roll, fl.wear, self.has_mesh,
+               self.ptouch, pshare)
+        return K.call(K.sphere_forces, 5, fl.tang, fl.cap, fl.roll, fl.wear, fl.share, self.has_mesh,
                       self.hstart, self.hlist, self.acc,
                       self.wstart, self.wc_wall, self.wc_elem, self.whist, self.wside,
                       self.wall_type, self.wall_mat, self.wall_geo, self.wall_vel, self.wall_om,
@@ -205,7 +206,26 @@ class Simulation(EngineState):
                       self.e_feat, self.e_del, self.spos, self.srad, self.sbody, self.smat, self.svel,
                       self.bomega, self.bmass, self.binvI, self.tab, self.attract, dt,
                       self.sF, self.sT, self.sovl, self.wfn, self.wvt, self.wvn, self.wcp,
-                      self.wnrm, self.wfv, self.wact, self.wnew, self.wtouch, self.wear_pp_s, self.wear_pw_s)
+                      self.wnrm, self.wfv, self.wact, self.wnew, self.wtouch, self.wear_pp_s, self.wear_pw_s,
+                      wshare)
+
+    def share_factors(self):
+        """Effect "shared_damping": each contact's share of its body pair's dashpot mass
+        (kernels/share.py), in pooled arrays."""
+        B, W, pool = self.B, max(self.W, 1), self.pool
+        ps = pool.get("pshare", len(self.pj))
+        ws = pool.get("wshare", len(self.wc_wall))
+        over = K.share_factors(self.bs_start, self.sbody, self.pstart, self.pj, self.ptouch,
+                               self.wstart, self.wc_wall, self.wtouch,
+                               pool.get("share_b", B, (K.MAX_PARTNERS,), np.int64),
+                               pool.get("share_n", B, (), np.int64),
+                               pool.get("share_c", B, (K.MAX_PARTNERS,), np.int64),
+                               pool.get("share_w", B, (W,), np.int64), ps, ws)
+        if over:
+            raise RuntimeError(f"shared_damping: {over} bodies touch more than {K.MAX_PARTNERS} "
+                               "other bodies at once; the effect cannot count their contacts "
+                               "(remove \"shared_damping\" from simulation.effects)")
+        return ps, ws
 
     def _guard(self, fl, ov):
         """fl: largest body flag (second_half), ov: deepest overlap / radius (sphere_forces)."""

@@ -97,6 +97,7 @@ class EngineState:
         self.e_feat = _I0
         self.wact = self.pnew = self.wnew = np.zeros(0, np.int8)   # wnew/pnew: a contact's first step
         self.ptouch = self.wtouch = np.zeros(0, np.int8)   # per list entry: touching at the last step
+        self.no_share = _f(0)          # the kernels' share arrays when "shared_damping" is off
         self.pair_width = 16           # one-pass neighbour scan: scratch row widths (grow on overflow)
         self.wall_width = 8
 

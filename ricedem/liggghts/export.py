@@ -306,6 +306,10 @@ def export_scene(scene, out_dir, rolling: str = "cdt", rpm: float | None = None,
     if not flags.tang:
         raise ExportError(f"{fname}: simulation.effects: LIGGGHTS' 'tangential history' is the "
                           "Mindlin spring; add \"hertz_mindlin\" to export this scene")
+    if flags.share:
+        raise ExportError(f"{fname}: simulation.effects: \"shared_damping\" has no LIGGGHTS "
+                          "counterpart (its multisphere contacts each damp for the whole mass); "
+                          "remove it to export this scene")
     dt = float(sim["dt"])
     duration = float(sim["duration"])
     if duration <= 0:

@@ -432,6 +432,84 @@ def rolling_stop():
     return rows
 
 
+# ---------------------------------------------------------------------------------------- multi-sphere
+def linear_parallel_restitution(e: float, n: int) -> float:
+    """Restitution of n identical spring-dashpot contacts in parallel, each damped for the whole
+    mass (the usual multi-sphere convention): the damping ratio zeta of one contact (from
+    e = exp(-pi zeta / sqrt(1 - zeta^2))) becomes sqrt(n) zeta. Linear-spring estimate."""
+    le = -math.log(e)
+    zeta = le / math.sqrt(math.pi ** 2 + le ** 2)
+    z = math.sqrt(n) * zeta
+    return math.exp(-math.pi * z / math.sqrt(1.0 - z * z))
+
+
+def dumbbell_drop(shared: bool, n_spheres: int = 2, v: float = 0.2, e: float = 0.68):
+    """Rebound speed / impact speed of a rice grain of `n_spheres` spheres (R = 1.1 mm, 2 mm
+    apart along x) dropped flat, without gravity, on a steel plane: the seed's rice (G = 1 MPa,
+    nu = 0.25, 1550 kg/m3) and mill steel (G = 0.7 GPa, nu = 0.3), e = 0.68."""
+    R = 1.1e-3
+    xs = [(k - (n_spheres - 1) / 2) * 4e-3 / max(n_spheres - 1, 1) for k in range(n_spheres)]
+    rice = _mat("rice", 2 * 1.0e6 * 1.25, 0.25, 1550.0)
+    steel = _mat("steel", 2 * 7.0e8 * 1.3, 0.3, 7800.0)
+    m = 1550.0 * n_spheres * 4 / 3 * math.pi * R ** 3
+    Es = effective_E(rice["youngs_modulus"], 0.25, steel["youngs_modulus"], 0.3)
+    tc = hertz_contact_time(Es, R, m / n_spheres, v)
+    dt = tc / 400
+    eff = ["hertz_mindlin", "coulomb_friction"] + (["shared_damping"] if shared else [])
+    sc = _scene([rice, steel], [_inter("rice", "steel", e, 0.1), _inter("rice", "rice", e)],
+                [{"material": "rice", "template": "g", "position": [0, 0, R + 3 * v * dt],
+                  "velocity": [0, 0, -v]}],
+                walls=[{"type": "plane", "material": "steel", "point": [0, 0, 0], "normal": [0, 0, 1]}],
+                templates=[{"name": "g", "type": "spheres", "spheres": [[x, 0, 0, R] for x in xs]}],
+                dt=dt, effects=eff)
+    sim = Simulation(sc)
+    sim.step(int(3 * tc / dt) + 20)
+    return float(sim.bvel[0, 2] / v), sim
+
+
+def dumbbell_pair(shared: bool, v: float = 0.2, e: float = 0.68):
+    """Relative rebound / impact speed of two flat two-sphere rice grains (as in
+    `dumbbell_drop`) that meet side by side at +-v/2, without gravity: two sphere pairs touch."""
+    R = 1.1e-3
+    rice = _mat("rice", 2 * 1.0e6 * 1.25, 0.25, 1550.0)
+    m = 1550.0 * 2 * 4 / 3 * math.pi * R ** 3
+    Es = effective_E(rice["youngs_modulus"], 0.25, rice["youngs_modulus"], 0.25)
+    tc = hertz_contact_time(Es, R / 2, m / 4, v)
+    dt = tc / 400
+    gap = R + 1.5 * v * dt
+    eff = ["hertz_mindlin", "coulomb_friction"] + (["shared_damping"] if shared else [])
+    tpl = [{"name": "g", "type": "spheres", "spheres": [[-2e-3, 0, 0, R], [2e-3, 0, 0, R]]}]
+    parts = [{"material": "rice", "template": "g", "position": [0, -gap, 0], "velocity": [0, v / 2, 0]},
+             {"material": "rice", "template": "g", "position": [0, gap, 0], "velocity": [0, -v / 2, 0]}]
+    sc = _scene([rice], [_inter("rice", "rice", e, 0.15)], parts, templates=tpl, dt=dt, effects=eff)
+    sim = Simulation(sc)
+    sim.step(int(3 * tc / dt) + 20)
+    return float((sim.bvel[1, 1] - sim.bvel[0, 1]) / v), sim
+
+
+def multisphere_damping():
+    """A flat two-sphere grain on a plane: per-contact dashpots give the parallel-contact value
+    (linear estimate), "shared_damping" gives back the requested e; one sphere is the control.
+    The same for two such grains meeting side by side (two sphere pairs). Tolerances: 1 % for
+    Hertz's nonlinear spring against the linear estimate; 0.2 % for e, the share being counted
+    from the previous step on a contact's first step (kernels/share.py)."""
+    e = 0.68
+    one, _ = dumbbell_drop(False, n_spheres=1, e=e)
+    two, _ = dumbbell_drop(False, n_spheres=2, e=e)
+    shared, _ = dumbbell_drop(True, n_spheres=2, e=e)
+    ptwo, _ = dumbbell_pair(False, e=e)
+    pshared, _ = dumbbell_pair(True, e=e)
+    c = "rice grain of 2 spheres dropped flat on steel at 0.2 m/s, e = 0.68"
+    c2 = "two rice grains of 2 spheres meeting side by side at 0.2 m/s, e = 0.68"
+    return [Row("one rice sphere on steel at 0.2 m/s, e = 0.68", "restitution", e, one, 1e-2),
+            Row(c + ", dashpot per contact", "restitution (linear estimate of 2 contacts in parallel)",
+                linear_parallel_restitution(e, 2), two, 1e-2),
+            Row(c + ", shared_damping", "restitution", e, shared, 2e-3),
+            Row(c2 + ", dashpot per contact", "restitution (linear estimate of 2 contacts in parallel)",
+                linear_parallel_restitution(e, 2), ptwo, 1e-2),
+            Row(c2 + ", shared_damping", "restitution", e, pshared, 2e-3)]
+
+
 CASES = {
     "chung_ooi_1": test1_two_spheres,
     "chung_ooi_2": test2_sphere_wall,
@@ -444,6 +522,7 @@ CASES = {
     "energy_bounces": energy_bounces,
     "free_clump": free_clump,
     "rolling_stop": rolling_stop,
+    "multisphere_damping": multisphere_damping,
 }
 
 

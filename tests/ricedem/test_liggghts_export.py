@@ -214,6 +214,10 @@ def test_errors_name_the_key(tmp_path):
         export_scene(sc, tmp_path / "x")
     with pytest.raises(ExportError, match="--rolling"):
         export_scene(load_scene(scene), tmp_path / "x", rolling="sds")
+    sc = load_scene(scene, overrides={"simulation.effects": '["hertz_mindlin", "shared_damping"]'})
+    with pytest.raises(ExportError, match=r"simulation\.effects: \"shared_damping\" has no LIGGGHTS counterpart"):
+        export_scene(sc, tmp_path / "x")
+    assert not (tmp_path / "x" / "in.ricemill").exists()
 
 
 def test_cli_export(tmp_path):

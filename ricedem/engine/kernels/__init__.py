@@ -6,6 +6,7 @@ Compile-time flags (``numba.literally``), one cached specialisation per combinat
   roll  -- 0 none, 1 EDEM type A ("rolling_friction"), 2 LIGGGHTS cdt ("rolling_friction_cdt")
   wear  -- per-contact F_n, |v_t|, |v_n| bookkeeping and work sums ("wear")
   grav  -- gravity ("gravity")
+  share -- contacts of one body pair share its dashpot mass ("shared_damping", share.py)
   clumps -- multi-sphere bodies present (quaternion integration, sphere offsets)
 A term whose flag is off is pruned at compile time, so it runs no code. (Whether mesh walls
 exist is a run-time branch: it is geometry, not a force term.)
@@ -37,6 +38,7 @@ _prefer_openmp()
 from .common import AC_F, AC_OVL, AC_T, AC_WEAR, AC_WIDTH, W_CYL, W_MESH, W_PLANE  # noqa: E402
 from .integrate import first_half, second_half  # noqa: E402
 from .pair import pair_forces  # noqa: E402
+from .share import MAX_PARTNERS, share_factors  # noqa: E402
 from .wall import closest_on_triangle, sphere_forces  # noqa: E402
 
 # Calling a literal-specialised kernel through its dispatcher costs ~10-500 ms per call (numba
@@ -63,6 +65,6 @@ def call(kernel, nflags, *args):
             break
     return out
 
-__all__ = ["AC_F", "AC_OVL", "AC_T", "AC_WEAR", "AC_WIDTH", "W_CYL", "W_MESH", "W_PLANE", "call",
-           "closest_on_triangle", "first_half", "pair_forces", "prepare_cache", "second_half",
-           "sphere_forces"]
+__all__ = ["AC_F", "AC_OVL", "AC_T", "AC_WEAR", "AC_WIDTH", "MAX_PARTNERS", "W_CYL", "W_MESH",
+           "W_PLANE", "call", "closest_on_triangle", "first_half", "pair_forces", "prepare_cache",
+           "second_half", "share_factors", "sphere_forces"]

@@ -10,9 +10,9 @@ from .common import AC_F, AC_OVL, AC_T, AC_WEAR, AC_WIDTH, FASTMATH, contact_for
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spos, srad, sbody,
+def pair_forces(tang, cap, roll, wear, share, cbound, tgt, hbase, pstart, pj, hist, spos, srad, sbody,
                 smat, svel, bomega, bmass, binvI, tab, attract, dt, acc, povl, pfn, pvt, pvn, pnew,
-                ptouch):
+                ptouch, pshare):
     """Pair contacts, in chunks of rows. Chunk c owns rows i in cbound[c]:cbound[c + 1] and the
     accumulator rows of those spheres, plus its own halo rows hbase[c]:hbase[c + 1] (after the
     S sphere rows). Pair k of row i adds its force on i to acc[i] and its share for j to
@@ -22,11 +22,14 @@ def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spo
     `sphere_forces` then adds the halo rows to their spheres. With `wear`, pfn/pvt/pvn get each
     contact's |F_n|, |v_t| and |v_n|, and pnew 1 on a contact's first step (ptouch, carried
     across list rebuilds, says whether the pair touched at the last step), so |v_n| there is the
-    impact speed."""
+    impact speed. With `share` (effect "shared_damping"), pair k's dashpots see the reduced mass
+    times pshare[k] (`share_factors`: 1 / the contacts of its body pair) and the touch flags
+    are kept as under `wear`."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
+    numba.literally(share)
     S = pstart.shape[0] - 1
     nch = cbound.shape[0] - 1
     for c in prange(nch):
@@ -66,7 +69,7 @@ def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spo
                     hist[k, 1] = 0.0
                     hist[k, 2] = 0.0
                     povl[k] = 0.0
-                    if wear:
+                    if wear or share:
                         ptouch[k] = 0
                     continue
                 dist = math.sqrt(d2)
@@ -93,6 +96,8 @@ def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spo
                 mi = bmass[bi]
                 mj = bmass[bj]
                 mstar = mi * mj / (mi + mj)
+                if share:
+                    mstar *= pshare[k]
                 Rstar = ri * rj / rs
                 a = smat[i]
                 b = smat[j]
@@ -132,6 +137,7 @@ def pair_forces(tang, cap, roll, wear, cbound, tgt, hbase, pstart, pj, hist, spo
                     pvt[k] = vtm
                     pvn[k] = abs(vn)
                     pnew[k] = 1 - ptouch[k]
+                if wear or share:
                     ptouch[k] = 1
             acc[i, AC_F] += sfx
             acc[i, AC_F + 1] += sfy

@@ -105,13 +105,13 @@ def _share_vertex(t, q, tri_vid):
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
+def sphere_forces(tang, cap, roll, wear, share, has_mesh, hstart, hlist, acc,
                   wstart, wc_wall, wc_elem, whist, wside,
                   wall_type, wall_mat, wall_geo, wall_vel, wall_om, wall_pt,
                   tri_v, tri_n, tri_vid, e_d, e_cp, e_feat, e_del,
                   spos, srad, sbody, smat, svel, bomega, bmass, binvI, tab, attract, dt,
                   sF, sT, sovl, wfn, wvt, wvn, wcp, wnrm, wfv, wact, wnew, wtouch, wear_pp_s,
-                  wear_pw_s):
+                  wear_pw_s, wshare):
     """Each sphere's total force and torque into sF, sT: its pair sums (acc[s] from
     `pair_forces`), plus the halo rows that hold its share from other chunks
     (acc[S + hlist[q]] for q in hstart[s]:hstart[s + 1], in a fixed order), plus its wall
@@ -119,11 +119,13 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
     s's own row and of s's wall contacts; returns the largest, the deepest contact of all.
     With `wear`, wnew[e] is 1 on a wall contact's first step (as pnew in `pair_forces`; a
     contact that slides onto a neighbouring triangle keeps its flag with its spring, so without
-    "hertz_mindlin", which has no spring to hand over, each such crossing counts as new)."""
+    "hertz_mindlin", which has no spring to hand over, each such crossing counts as new).
+    With `share`, wall contact e's dashpots see the body mass times wshare[e] (`share_factors`)."""
     numba.literally(tang)
     numba.literally(cap)
     numba.literally(roll)
     numba.literally(wear)
+    numba.literally(share)
     S = spos.shape[0]
     omax = 0.0
     for s in prange(S):
@@ -261,7 +263,7 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                         whist[m, 0] = 0.0
                         whist[m, 1] = 0.0
                         whist[m, 2] = 0.0
-                        if wear:
+                        if wear or share:
                             wtouch[e] = wtouch[m]
                             wtouch[m] = 0
                         break
@@ -316,7 +318,7 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                 whist[e, 1] = 0.0
                 whist[e, 2] = 0.0
                 wact[e] = 0
-                if wear:
+                if wear or share:
                     wtouch[e] = 0
                 continue
             arm = r - 0.5 * delta
@@ -338,13 +340,16 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
             vrz = svel[s, 2] + arm * (wix * ny - wiy * nx) - wvz
             a = smat[s]
             c = wall_mat[w]
+            mw = bmass[b]
+            if share:
+                mw *= wshare[e]
             cfx, cfy, cfz, h0, h1, h2, fnm, vtm, vn, rx, ry, rz, ratio = contact_force(
                 tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz,
                 wix - wall_om[w, 0], wiy - wall_om[w, 1], wiz - wall_om[w, 2],
                 whist[e, 0], whist[e, 1], whist[e, 2],
                 tab[a, c, _E], tab[a, c, _G], tab[a, c, _GN], tab[a, c, _GT], tab[a, c, _MU],
                 tab[a, c, _MUR],
-                r, bmass[b], arm, arm, binvI[b], 0.0, attract, dt)
+                r, mw, arm, arm, binvI[b], 0.0, attract, dt)
             whist[e, 0] = h0
             whist[e, 1] = h1
             whist[e, 2] = h2
@@ -363,7 +368,6 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                 wvt[e] = vtm
                 wvn[e] = abs(vn)
                 wnew[e] = 1 - wtouch[e]
-                wtouch[e] = 1
                 wcp[e, 0] = cx
                 wcp[e, 1] = cy
                 wcp[e, 2] = cz
@@ -374,6 +378,8 @@ def sphere_forces(tang, cap, roll, wear, has_mesh, hstart, hlist, acc,
                 wfv[e, 1] = cfy
                 wfv[e, 2] = cfz
                 wear_pw_s[s, w] += fnm * vtm * dt
+            if wear or share:
+                wtouch[e] = 1
         sF[s, 0] = fx
         sF[s, 1] = fy
         sF[s, 2] = fz
