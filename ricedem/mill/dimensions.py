@@ -59,6 +59,9 @@ class MillDimensions:
                                            # subdivision; few triangles keep the moving-wall update cheap)
     screw_segments_per_turn: int = 24      # (choice) facets of one screw turn
     rib_dz: float = 4 * MM                 # (choice) axial facet length of the twisted ribs
+    gate_gap: float = 3 * MM               # (choice) restricted outlet: a fixed plate this far above
+                                           # the screen's top edge (only the part "gate" uses it)
+    gate_radius: float = 24 * MM           # (choice) outer radius of that plate (past the screen corners)
     region_height: float = 10 * MM         # (seed 5.1) eight regions of 10 mm
     n_regions: int = 8
 
@@ -73,6 +76,9 @@ class MillDimensions:
             raise ValueError("MillDimensions: the ribs run past the top of the shaft")
         if self.hopper_diameter / 2 <= self.screen_circumradius:
             raise ValueError("MillDimensions: the hopper is narrower than the screen")
+        if self.gate_gap <= 0 or self.gate_radius <= self.screen_circumradius:
+            raise ValueError("MillDimensions: the gate needs gate_gap > 0 and gate_radius beyond "
+                             "the screen's corners")
         if not (0 <= self.screw_z0 < self.housing_z0 < self.rib_z0):
             raise ValueError("MillDimensions: need 0 <= screw_z0 < housing_z0 < rib_z0")
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from .dimensions import MillDimensions
 
-PARTS = ("shaft", "ribs", "screw", "screen", "housing", "hopper")
+PARTS = ("shaft", "ribs", "screw", "screen", "housing", "hopper", "gate")
 
 
 # ---------------------------------------------------------------- primitives
@@ -244,6 +244,23 @@ def housing(d: MillDimensions):
                  phase=d.screen_rotation, polygon_apothem=d.screen_apothem)
 
 
+def gate(d: MillDimensions):
+    """Restricted outlet: a fixed flat annulus ``gate_gap`` above the screen's top edge, from
+    0.3 mm outside the shaft (less than the smallest sphere's radius) to ``gate_radius``.
+    Grains leave the chamber radially through the gap under it. A fixed plate stands for a
+    gate held open at that gap; a weighted gate that opens with the flow is not modelled."""
+    z = d.screen_top + d.gate_gap
+    r0, r1 = d.shaft_radius + 0.3e-3, d.gate_radius
+    n = d.segments
+    ang = 2 * np.pi * np.arange(n) / n
+    ring = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(n)])
+    v = np.vstack([ring * [r0, r0, 0] + [0, 0, z], ring * [r1, r1, 0] + [0, 0, z]])
+    k = np.arange(n)
+    k1 = (k + 1) % n
+    f = np.vstack([np.column_stack([k, k1, n + k]), np.column_stack([k1, n + k1, n + k])])
+    return v, f.astype(np.int64)              # normals down, towards the chamber
+
+
 def hopper(d: MillDimensions):
     """Closed container (floor, wall, lid), normals pointing inward."""
     return closed_cylinder(d.hopper_diameter / 2, 0.0, d.hopper_height, d.segments,
@@ -251,7 +268,7 @@ def hopper(d: MillDimensions):
 
 
 _BUILDERS = {"shaft": shaft, "screw": screw, "ribs": ribs, "screen": screen,
-             "housing": housing, "hopper": hopper}
+             "housing": housing, "hopper": hopper, "gate": gate}
 
 
 def part_arrays(kind: str, dims: MillDimensions | None = None):

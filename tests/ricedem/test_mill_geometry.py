@@ -162,3 +162,20 @@ def test_build_part_names_and_refuses_unknown():
         build_part("shaft", shaft_radius=0.01)
     with pytest.raises(ValueError, match="ribs touch the screen"):
         build_part("ribs", rib_radial=0.009)
+
+
+def test_gate_is_an_annulus_over_the_outlet():
+    """The restricted outlet: a flat ring gate_gap above the screen top, from just outside the
+    shaft (a gap smaller than any sphere) past the screen corners, facing the chamber."""
+    v, f = part_arrays("gate", D)
+    assert np.allclose(v[:, 2], D.screen_top + D.gate_gap)
+    r = np.hypot(v[:, 0], v[:, 1])
+    assert r.min() == pytest.approx(D.shaft_radius + 0.3e-3) and r.max() == pytest.approx(D.gate_radius)
+    assert r.max() > D.screen_circumradius
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    assert np.all(n[:, 2] < 0)                                 # normals down, to the grains
+    poly = 0.5 * D.segments * math.sin(2 * math.pi / D.segments)
+    assert 0.5 * np.linalg.norm(n, axis=1).sum() == pytest.approx(
+        poly * (D.gate_radius ** 2 - (D.shaft_radius + 0.3e-3) ** 2), rel=1e-9)
+    with pytest.raises(ValueError, match="gate"):
+        MillDimensions(gate_radius=0.015)
