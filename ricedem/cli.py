@@ -133,6 +133,8 @@ def _register_extra():
     from .liggghts.cli import register
     from .mill.cli_sweep import sweep   # `ricedem sweep` (the mill's Eq. 7 speed sweep)
     main.add_command(sweep)
+    from .mill.cli_sensitivity import sensitivity   # `ricedem sensitivity` (the seed's open choices)
+    main.add_command(sensitivity)
     register(main)                      # `ricedem export liggghts`, `ricedem analyze liggghts`
 
 

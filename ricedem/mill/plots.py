@@ -72,3 +72,42 @@ def speed_pngs(tab, out: Path) -> list[Path]:
         plt.close(fig)
         paths.append(p)
     return paths
+
+
+def tornado_png(rows: list[dict], path: Path, rpms=(700.0, 1400.0), seed_top=None, experiment=None) -> Path:
+    """Change of Ar against the baseline per variant at each speed (bars, one-sigma whiskers),
+    sorted by the size of the change at the top speed; with the seed's Eq. (7) and experiment
+    at the top speed as lines where given."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    top = f"{max(rpms):g}"
+    var = [r for r in rows if r["key"] != "baseline"]
+    var.sort(key=lambda r: abs(r.get(f"change_{top}", 0.0) or 0.0))
+    base = next((r for r in rows if r["key"] == "baseline"), None)
+    fig, ax = plt.subplots(figsize=(8.0, 0.45 * len(var) + 1.8))
+    y = np.arange(len(var))
+    h = 0.8 / len(rpms)
+    for k, rpm in enumerate(sorted(rpms)):
+        tag = f"{rpm:g}"
+        c = np.array([100 * r[f"change_{tag}"] for r in var])
+        e = np.array([100 * r[f"change_{tag}_err"] for r in var])
+        ax.barh(y + (k - (len(rpms) - 1) / 2) * h, c, height=h, xerr=e, capsize=2,
+                label=f"{tag} rpm", color=("tab:blue", "tab:orange", "tab:green")[k % 3])
+    if base is not None:
+        b = base[f"ar_{top}_g_s"]
+        for val, lab, ls in ((seed_top, "seed Eq. (7)", "--"), (experiment, "seed experiment", ":")):
+            if val:
+                ax.axvline(100 * (val / b - 1), color="k", ls=ls, lw=1, label=f"{lab} at {top} rpm")
+    ax.axvline(0, color="0.4", lw=0.8)
+    ax.set_yticks(y)
+    ax.set_yticklabels([f"{r['choice']}: {r['key']}" for r in var], fontsize=8)
+    ax.set_xlabel("abrasion rate against the baseline, %")
+    ax.set_title("What the seed leaves open: change of Ar (one-sigma whiskers)", fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
