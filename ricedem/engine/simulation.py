@@ -82,6 +82,10 @@ class Simulation(EngineState):
             self.fac_inserted = [f["count"] for f in d["factories"]]
             self.update_walls(0.0)
             self.wall_state_ref[:] = self.wall_state
+            if sim.get("initial_state_fit") == "relocate":
+                from .fit import cut_bodies, relocate
+                n = relocate(self, cut_bodies(self), d, self.templates, scene.fname)
+                self.initial_state_meta = dict(self.initial_state_meta, relocated=n)
         else:
             insert_due(self, d, self.templates, scene.fname)
         # small systems run faster on one thread (starting the parallel regions costs more than

@@ -6,7 +6,10 @@ each run from the shipped steady state and averaged after its own detected stead
 table compares every variant with the baseline (the scene as shipped) at both speeds and in
 the Eq. (7) slope p1, with the block-average errors of both combined.
 
-Variants that need more than ``--set`` overrides are prepared here: the restricted outlet is
+Every variant starts from the shipped state with ``simulation.initial_state_fit = "relocate"``:
+grains that a changed wall cuts start again from the fill region (``ricedem.engine.fit``; the
+count is in each run's summary.json). Variants that need more than ``--set`` overrides are
+prepared here: the restricted outlet is
 the scene with one more wall (``ricedem.mill.geometry`` part ``gate``), and the 120 g charge
 starts from the shipped state with grains removed at random (seeded), so it keeps the
 state's distribution of grains between chamber and hopper.
@@ -106,7 +109,9 @@ def prepare(v: Variant, folder: Path) -> tuple[str | None, list[str]]:
     """(scene, sets) for the variant's sweep; writes the files it needs into `folder`."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    scene, sets = None, list(v.sets)
+    # every variant (the baseline too, where it moves nothing) starts from the shipped state with
+    # the grains its walls cut moved to the fill region (ricedem.engine.fit)
+    scene, sets = None, ["simulation.initial_state_fit=relocate"] + list(v.sets)
     if v.gate_gap is not None:
         text = (BUILTIN_DIR / "vertical-mill.toml").read_text()
         head, sep, tail = text.partition("# ---------------------------------------------------------------- ParaView frames")

@@ -14,4 +14,12 @@ def run_summary(sim) -> dict:
             "n_particles": sim.n_active, "n_spheres": sim.n_spheres_active,
             "effects": sim.effects, "rayleigh_time_s": sim.t_rayleigh,
             "dt_over_rayleigh": sim.dt / sim.t_rayleigh, "neighbour_rebuilds": sim.n_rebuilds,
-            "n_contacts": sim.n_contacts(), "threads": sim.threads}
+            "n_contacts": sim.n_contacts(), "threads": sim.threads,
+            "initial_state": _initial(sim.initial_state_meta)}
+
+
+def _initial(meta) -> dict | None:
+    """Where a warm start came from and how many of its grains were relocated (engine/fit.py)."""
+    if not meta:
+        return None
+    return {k: meta.get(k) for k in ("source", "t", "rpm", "fidelity", "relocated") if k in meta}

@@ -119,6 +119,10 @@ def _simulation(ctx, data, path):
                     "`ricedem save-state RUN_DIR --out FILE`, or remove the key)")
         ist = str(ip)
     sim["initial_state"] = ist
+    # what to do with saved grains that the scene's mesh walls cut ("stop": the overlap guard
+    # stops the run; "relocate": they start again from their factory's region, ricedem.engine.fit)
+    sim["initial_state_fit"] = read_str(ctx, sim_in, "initial_state_fit", "simulation", default="stop",
+                                        choices=("stop", "relocate"))
 
     return sim
 

@@ -99,6 +99,6 @@ def read_tables(ctx, data, key):
 
 SIM_KEYS = {"dt", "duration", "gravity", "effects", "domain", "skin", "dt_max_fraction",
              "force_dt", "seed", "max_overlap_fraction", "on_leave", "normal_attraction",
-             "checkpoint_every", "description", "initial_state", "sort_every"}
+             "checkpoint_every", "description", "initial_state", "initial_state_fit", "sort_every"}
 TOP_KEYS = {"simulation", "materials", "interactions", "templates", "particles", "factories",
              "walls", "observers", "output", "description", "name"}

@@ -19,13 +19,13 @@ def test_gate_variant_adds_the_plate_to_the_shipped_scene(tmp_path):
     assert names[-1] == "gate" and names[:-1] == [w["name"] for w in load_scene("vertical-mill").data["walls"]]
     gate = sc.data["walls"][-1]
     assert gate["part"] == "housing" and gate["params"]["gate_gap"] == 0.003
-    assert sets == []
+    assert sets == ["simulation.initial_state_fit=relocate"]
 
 
 def test_charge_variant_keeps_a_random_subset_of_the_shipped_state(tmp_path):
     scene, sets = S.prepare(S.BY_KEY["charge-120g"], tmp_path)
-    assert scene is None and sets[0] == "factories.0.count=5341"
-    path = json.loads(sets[1].split("=", 1)[1])
+    assert scene is None and sets[:2] == ["simulation.initial_state_fit=relocate", "factories.0.count=5341"]
+    path = json.loads(sets[2].split("=", 1)[1])
     d = read_state(path)
     full = read_state(S.BUILTIN_DIR / S.STATE)
     assert len(d["bpos"]) == 5341 and d["meta"]["n_bodies"] == 5341

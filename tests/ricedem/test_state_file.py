@@ -15,9 +15,10 @@ from ricedem.testing import floor, make_scene
 TM = [{"name": "rice", "type": "ellipsoid", "long": 6.6e-3, "short": 2.2e-3, "n_spheres": 5}]
 
 
-def _scene(tmp_path, count=24, rpm=600.0, start=0.0, initial_state=None):
+def _scene(tmp_path, count=24, rpm=600.0, start=0.0, initial_state=None, more_walls=(), fit=None,
+           region_z=(0.056, 0.08)):
     fac = [{"template": "rice", "material": "rice", "count": count,
-            "region": {"type": "cylinder", "center": [0, 0], "radius": 0.022, "z": [0.056, 0.08]}}]
+            "region": {"type": "cylinder", "center": [0, 0], "radius": 0.022, "z": list(region_z)}}]
     screw = {"type": "mesh", "name": "screw", "material": "steel",
              "builder": "ricedem.mill.geometry:build_part", "params": {"kind": "screw"},
              "motion": {"type": "rotate", "axis": [0, 0, 1], "point": [0, 0, 0], "rpm": rpm,
@@ -25,7 +26,10 @@ def _scene(tmp_path, count=24, rpm=600.0, start=0.0, initial_state=None):
     extra = {"domain": {"min": [-0.05, -0.05, -0.01], "max": [0.05, 0.05, 0.1]}}
     if initial_state is not None:
         extra["initial_state"] = str(initial_state)
-    return make_scene(walls=[floor(), screw], templates=TM, factories=fac, dt=1e-5, extra_sim=extra)
+    if fit is not None:
+        extra["initial_state_fit"] = fit
+    return make_scene(walls=[floor(), screw, *more_walls], templates=TM, factories=fac, dt=1e-5,
+                      extra_sim=extra)
 
 
 def test_warm_start_puts_bodies_and_rotor_back(tmp_path):
@@ -113,3 +117,44 @@ def test_read_state_rejects_garbage(tmp_path):
     (tmp_path / "g.npz").write_bytes(b"not a zip")
     with pytest.raises(StateFileError, match="not a readable state file"):
         read_state(tmp_path / "g.npz")
+
+
+def _block(tmp_path):
+    """A closed square prism around the axis, 0..70 mm high: grains of the 24-grain fill near
+    the axis lie inside it."""
+    from ricedem import TriMesh
+    from ricedem.mill.geometry import closed_cylinder
+    v, f = closed_cylinder(0.012, 0.0, 0.07, 4, 1.0)
+    TriMesh(v, f, "block").to_stl(tmp_path / "block.stl")
+    return {"type": "mesh", "name": "block", "material": "steel", "file": str(tmp_path / "block.stl")}
+
+
+def _with_block(tmp_path, f, fit=None):
+    return _scene(tmp_path, initial_state=f, more_walls=[_block(tmp_path)], fit=fit, region_z=(0.082, 0.095))
+
+
+def test_warm_start_into_a_changed_mill_relocates_the_cut_grains(tmp_path):
+    from ricedem.engine.fit import cut_bodies
+    a = Simulation(_scene(tmp_path))
+    saved = a.bpos.copy()
+    f = write_state(a, tmp_path / "s.npz")
+    with pytest.warns(UserWarning, match='initial_state_fit = "relocate"'):
+        stop = Simulation(_with_block(tmp_path, f))
+    cut = cut_bodies(stop)
+    r = np.hypot(saved[:, 0], saved[:, 1])
+    assert len(cut) > 0 and np.all(r[cut] < 0.012 * 1.5)        # the grains near the axis
+    assert stop.initial_state_meta.get("relocated") is None        # by default nothing moves
+    with pytest.warns(UserWarning):
+        b = Simulation(_with_block(tmp_path, f, fit="relocate"))
+    assert b.initial_state_meta["relocated"] == len(cut)
+    assert len(cut_bodies(b)) == 0 and b.n_active == 24
+    moved = np.zeros(24, bool)
+    moved[cut] = True
+    assert np.array_equal(b.bpos[~moved], saved[~moved].astype(np.float32))   # the others stay put (float32 state)
+    assert np.all(b.bpos[moved, 2] > 0.08) and np.all(b.bvel[moved] == 0.0)
+    b.step(50)                                                     # and the run goes on
+
+
+def test_initial_state_fit_is_checked(tmp_path):
+    with pytest.raises(SceneError, match="simulation.initial_state_fit: must be one of"):
+        _scene(tmp_path, fit="move")
