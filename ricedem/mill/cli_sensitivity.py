@@ -14,8 +14,9 @@ import click
 @click.option("--duration", type=float, default=1.2, show_default=True, help="Simulated time per run, s.")
 @click.option("--list", "show", is_flag=True, help="List the variants and exit.")
 @click.option("--table-only", is_flag=True, help="Do not simulate: tabulate the sweeps already in OUT.")
+@click.option("--markdown", is_flag=True, help="Print the table as Markdown (as in docs/mill.md).")
 @click.option("--no-progress", is_flag=True, help="No progress display.")
-def sensitivity(out, keys, rpms, duration, show, table_only, no_progress):
+def sensitivity(out, keys, rpms, duration, show, table_only, markdown, no_progress):
     """How much each choice the seed leaves open moves the abrasion rate.
 
     One two-speed sweep per variant (OUT/<variant>/, finished runs are reused), then
@@ -51,6 +52,9 @@ def sensitivity(out, keys, rpms, duration, show, table_only, no_progress):
     top = max(rpms)
     tornado_png(rows, out / "tornado.png", rpms, SEED_P1 * top + SEED_P2,
                 SEED_EXPERIMENT_1400_G_S if top == 1400 else None)
+    if markdown:
+        click.echo(S.markdown(rows, rpms))
+        return
     lo, hi = rpms[0], rpms[-1]
     click.echo(f"{'variant':16s} {'Ar ' + format(lo, 'g'):>10s} {'change':>14s} {'Ar ' + format(hi, 'g'):>10s} "
                f"{'change':>14s} {'p1':>10s}")

@@ -204,11 +204,13 @@ def table(rates: dict[str, Rates], rpms=(700.0, 1400.0)) -> list[dict]:
         for t in ("pp", "pr", "ps"):
             row[f"{t}_{max(rpms):g}_g_s"] = r.by_type[top][t] if top is not None else math.nan
         row["p1"], row["p1_err"] = r.p1, r.p1_err
-        if base and v.key != "baseline":
+        if v.key == "baseline":
+            row["change_p1"], row["change_p1_err"] = 0.0, 0.0
+        elif base:
             row["change_p1"], row["change_p1_err"] = _change(r.p1, r.p1_err, base.p1, base.p1_err)
         else:
-            row["change_p1"], row["change_p1_err"] = 0.0, 0.0
-        row["cpu_s"] = r.wall_s
+            row["change_p1"], row["change_p1_err"] = math.nan, math.nan
+        row["cpu_s"] = r.wall_s            # the runs' wall time summed (one thread each in a sweep)
         row["steady_state_reached"] = all(x is not False for x in r.steady)
         rows.append(row)
     return rows
@@ -250,3 +252,26 @@ def collect(out: Path, rpms=(700.0, 1400.0)) -> list[dict]:
                "seed_experiment_inside_range": bool(lo <= SEED_EXPERIMENT_1400_G_S <= hi)}
     (out / "sensitivity.json").write_text(json.dumps(summary, indent=2, default=float))
     return rows
+
+
+def markdown(rows: list[dict], rpms=(700.0, 1400.0)) -> str:
+    """The table as Markdown: choice, variant, Ar at each speed with its change against the
+    baseline (one sigma), p1 and its change, pp/pr/ps at the top speed, the runs' CPU time."""
+    lo, hi = f"{min(rpms):g}", f"{max(rpms):g}"
+
+    def ch(r, tag):
+        c, e = r[f"change_{tag}"], r[f"change_{tag}_err"]
+        if r["key"] == "baseline":
+            return "reference"
+        return "-" if not math.isfinite(c) else f"{100 * c:+.1f} +- {100 * e:.1f} %"
+
+    out = [f"| choice | variant | Ar {lo} rpm (g/s) | change | Ar {hi} rpm (g/s) | change | p1 (g/s per rpm) | "
+           f"change | pp / pr / ps at {hi} rpm (g/s) | cost: the two runs' wall time, summed |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['choice']} | {r['variant']} | {r[f'ar_{lo}_g_s']:.4f} +- {r[f'ar_{lo}_err_g_s']:.4f} | "
+                   f"{ch(r, lo)} | {r[f'ar_{hi}_g_s']:.4f} +- {r[f'ar_{hi}_err_g_s']:.4f} | {ch(r, hi)} | "
+                   f"{r['p1']:.3e} +- {r['p1_err']:.1e} | {ch(r, 'p1')} | "
+                   f"{r[f'pp_{hi}_g_s']:.4f} / {r[f'pr_{hi}_g_s']:.4f} / {r[f'ps_{hi}_g_s']:.4f} | "
+                   f"{r['cpu_s'] / 60:.0f} min |")
+    return "\n".join(out)

@@ -96,3 +96,14 @@ def test_unknown_variant_and_empty_folder_are_errors(tmp_path):
     assert res.exit_code == 2 and "unknown variant(s) nope" in res.output
     res = CliRunner().invoke(main, ["sensitivity", "--out", str(tmp_path), "--table-only"])
     assert res.exit_code == 2 and "no finished variant sweeps" in res.output
+
+
+def test_markdown_table(tmp_path):
+    _fake_sweep(tmp_path / "baseline", 0.042, 0.112)
+    _fake_sweep(tmp_path / "damping-shared", 0.040, 0.1064)
+    res = CliRunner().invoke(main, ["sensitivity", "--out", str(tmp_path), "--table-only", "--markdown"])
+    assert res.exit_code == 0, res.output
+    lines = res.output.strip().splitlines()
+    assert lines[0].startswith("| choice | variant | Ar 700 rpm (g/s) |") and len(lines) == 4
+    assert "| baseline |" in lines[2] and "reference" in lines[2]
+    assert lines[3].startswith("| multi-sphere damping |") and "-5.0 +- " in lines[3] and "| 3 min |" in lines[3]
