@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_psd_accuracy import REAL, match  # noqa: E402
 from ricepsd.core import MeasureOptions, analyze  # noqa: E402
+from ricepsd.distribution import characteristic_sizes  # noqa: E402
 from ricepsd.io import read_image  # noqa: E402
 from ricepsd.synth import SCAN_18MP, make_photo, write_photo  # noqa: E402
 from ricemill.progress import say, track  # noqa: E402
@@ -53,6 +54,11 @@ CASES = [
     ("12 MP, 300 kernels, 20 px/mm", dict(px_per_mm=20.0, size=(4000, 3000), n_kernels=300,
                                           cluster_fraction=0.2, **REAL)),
     ("18 MP scan, scratched, 2 strips", dict(SCAN_18MP)),
+    # where held-out photo sets showed ricepsd behind ImageJ (docs/ricepsd.md)
+    ("tan, dark rim, degraded", dict(px_per_mm=12.0, shading=0.35, **REAL)),
+    ("broken 30 %, degraded", dict(px_per_mm=12.0, broken_fraction=0.3, **REAL)),
+    ("broken 30 % in clusters", dict(px_per_mm=12.0, broken_fraction=0.3, cluster_fraction=0.5, noise_sd=2.0,
+                                     blur_px=0.6, jpeg_quality=90)),
 ]
 # the reference of a case, when it is not the 15 mm square
 REFS = {"18 MP scan, scratched, 2 strips": dict(ref_shape="strip", ref_mm=100.0)}
@@ -124,7 +130,7 @@ def main(argv=None):
         return
     rows = []
     hdr = (f"{'case':34s} {'tool':8s} {'found':>9s} {'major%':>7s} {'feret%':>7s} {'scale%':>7s} {'s/photo':>8s} "
-           f"{'s command':>9s} {'cpu s':>6s} {'debris':>6s}")
+           f"{'s command':>9s} {'cpu s':>6s} {'debris':>6s} {'D10%':>6s} {'D30%':>6s} {'D60%':>6s}")
     print(hdr)
     with tempfile.TemporaryDirectory() as td:
         cases = [c for c in CASES if not a.only or a.only in c[0]]
@@ -158,10 +164,16 @@ def main(argv=None):
                        "scale_err_pct": 100 * (sc / truth_scale - 1), "seconds": t, "seconds_command": tc,
                        "cpu_seconds_command": cc,
                        "n_kernels": len(k), "n_debris": nd, "megapixels": ph.image.shape[0] * ph.image.shape[1] / 1e6}
+                # D-values of every kernel the tool measured against the truth's (border kernels excluded)
+                got = characteristic_sizes(k.major_mm)
+                want = characteristic_sizes(ph.truth[~ph.truth["touches_border"]].major_ij_mm)
+                for x in ("D10", "D30", "D60"):
+                    row[f"{x}_err_pct"] = 100 * (got[x] / want[x] - 1) if got[x] and want[x] else None
                 rows.append(row)
                 say(f"{name:34s} {tool:8s} {row['found']:>4d}/{row['true']:<4d} {row['major_err_pct']:>7.3f} "
                       f"{row['feret_err_pct']:>7.3f} {row['scale_err_pct']:>7.3f} {t:>8.2f} {tc:>9.2f} {cc:>6.2f} "
-                      f"{'-' if nd is None else nd:>6}")
+                      f"{'-' if nd is None else nd:>6} {row['D10_err_pct']:>+6.2f} {row['D30_err_pct']:>+6.2f} "
+                      f"{row['D60_err_pct']:>+6.2f}")
             say(f"{'':34s} ricepsd / ImageJ: {t_ours / t_ij:.2f} in process, {t_cmd / t_ij:.2f} as a command, "
                 f"{c_cmd / c_ij:.2f} in CPU time")
     if a.json:

@@ -51,6 +51,13 @@ CASES = [
     ("touching clusters 14 px/mm", dict(px_per_mm=14.0, cluster_fraction=0.5, noise_sd=2.0, blur_px=0.6, jpeg_quality=90)),
     ("touching clusters 8 px/mm", dict(px_per_mm=8.0, cluster_fraction=0.5, noise_sd=2.0, blur_px=0.6, jpeg_quality=90)),
     ("broken kernels 30 %, 14 px/mm", dict(px_per_mm=14.0, broken_fraction=0.3, noise_sd=2.0)),
+    # the measures where held-out photo sets showed ricepsd behind ImageJ: tan kernels whose rim is
+    # darker than their middle, phone degradations all together, broken kernels in a degraded photo
+    ("tan, dark rim (shading 0.35), 12 px/mm", dict(px_per_mm=12.0, shading=0.35)),
+    ("tan, dark rim, light+noise+blur+JPEG", dict(px_per_mm=12.0, shading=0.35, **REAL)),
+    ("broken 30 %, light+noise+blur+JPEG", dict(px_per_mm=12.0, broken_fraction=0.3, **REAL)),
+    ("broken 30 % in clusters, 12 px/mm", dict(px_per_mm=12.0, broken_fraction=0.3, cluster_fraction=0.5,
+                                              noise_sd=2.0, blur_px=0.6, jpeg_quality=90)),
     ("white on blue paper, shadows, 12 px/mm", dict(px_per_mm=12.0, background="blue_paper", colour="white",
                                                    shadow=0.5, noise_sd=3.0, jpeg_quality=85)),
     ("black cloth, coin+cap+label, 12 px/mm", dict(px_per_mm=12.0, background="black_cloth", colour="white",

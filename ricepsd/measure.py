@@ -1,8 +1,9 @@
 """Per-object geometry from a grey image and a label mask, sub-pixel or pixel.
 
 Sub-pixel mode (the default) traces the object's outline at the half-way
-level between the local background and the object's own brightness near its
-edge (marching squares on the grey values), then computes area, centroid,
+level between the local background and the object's own brightness at its
+edge (measured just inside it, corrected for the rim's darkening; marching
+squares on the grey values), then computes area, centroid,
 second moments and calipers from that polygon.  A blurred or anti-aliased edge
 therefore contributes the fraction of the pixel that the object really
 covers, instead of all or nothing as with a thresholded mask.
@@ -94,8 +95,15 @@ def edge_levels(gray: np.ndarray, own: np.ndarray, others: np.ndarray, bg_fallba
     ``max(1.5, 1.5 sigma)`` px, with the blur sigma estimated from the edge's
     steepest gradient (a Gaussian-blurred step of contrast C has a peak slope of
     C / (sigma sqrt(2 pi))).  Kernels darken towards their rim, so a band deeper
-    inside would read too bright and shrink the outline.
+    inside would read too bright and shrink the outline (`level_field` goes on
+    from here to the brightness at the edge itself).
     """
+    b, k, _start, _dist = _edge_bands(gray, own, others, bg_fallback, ring, inner_px)
+    return b, k
+
+
+def _edge_bands(gray, own, others, bg_fallback, ring=(2, 5), inner_px=1.5):
+    """edge_levels' b and k, the band's start (px inside the edge) and the inside distance."""
     near = _dilate(own, ring[0])
     far = _dilate(own, ring[1])
     ring_m = far & ~near & ~_dilate(others, 1)
@@ -108,6 +116,7 @@ def edge_levels(gray: np.ndarray, own: np.ndarray, others: np.ndarray, bg_fallba
             band = dist >= max(dist.max() * 0.5, 0.5)
         return float(np.median(gray[band]))
 
+    start = inner_px
     k = band_level(inner_px)
     if k > b:
         g = gray.astype(np.float32)
@@ -117,15 +126,58 @@ def edge_levels(gray: np.ndarray, own: np.ndarray, others: np.ndarray, bg_fallba
         if zone.sum() >= 8:
             gmax = float(np.percentile(np.hypot(gx[zone], gy[zone]), 90))
             sigma = (k - b) / (gmax * math.sqrt(2 * math.pi)) if gmax > 0 else 0.0
-            start = BLUR_FACTOR * sigma
-            if start > inner_px and start < 0.6 * dist.max():
+            s_blur = BLUR_FACTOR * sigma
+            if s_blur > inner_px and s_blur < 0.6 * dist.max():
+                start = s_blur
                 k = band_level(start)
-    return b, k
+    return b, k, start, dist
+
+
+def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: float) -> np.ndarray:
+    """The outline's level at every pixel of the crop: half-way between the background b and
+    the object's brightness at its edge *there*.
+
+    A kernel darkens towards its rim (its surface turns away from the light), but not along a
+    fracture, so one level for the whole object puts the outline inside a domed side or
+    outside a fracture. Here the band `start` px inside the edge is read locally: its mean grey
+    near every pixel (a Gaussian of sigma 2.5 px, normalised by the band's own weight). Where the brightness rises inward between two bands RIM_OFFSET px deeper (out of
+    the blur's reach), that rise is extrapolated linearly from the band's mid-depth to the
+    edge; the edge brightness stays above b + (band - b) / 2. Objects too thin for the deeper
+    bands, or too small for the band, get the plain half level (b + k) / 2.
+    """
+    g = gray.astype(np.float32)
+
+    def along(band):
+        # normalised convolution: the band's mean grey near every pixel (sigma 2.5 px reaches
+        # from the outline to the deepest band); None when the band is too small to read
+        if band.sum() < 4:
+            return None
+        nd = cv2.GaussianBlur(np.dstack([np.where(band, g, 0.0), band]).astype(np.float32), (0, 0), 2.5)
+        den = nd[..., 1]
+        return np.where(den > 1e-3, nd[..., 0] / np.maximum(den, 1e-12), np.median(g[band])).astype(np.float64)
+
+    def band(s0):
+        return (dist >= s0) & (dist < s0 + 1.5)
+
+    k1 = along(band(start))
+    if k1 is None:
+        return np.full(gray.shape, 0.5 * (b + k))
+    s1 = start + RIM_OFFSET
+    ke = k1
+    if s1 + 3.0 <= dist.max():
+        ka, kb = along(band(s1)), along(band(s1 + 1.5))
+        if ka is not None and kb is not None:
+            rise = np.maximum(kb - ka, 0.0)
+            ke = np.maximum(k1 - rise * (start + 0.75) / 1.5, b + 0.5 * (k1 - b))
+    return 0.5 * (b + ke)
 
 
 # band start in units of the estimated blur sigma (see edge_levels); chosen on
 # synthetic photos with a darker kernel rim, checked by benchmarks/bench_psd_accuracy.py
 BLUR_FACTOR = 1.5
+# depth (px) beyond the level band of the two bands that measure the rim's brightness rise (see
+# level_field); chosen on synthetic photos of seed 11, checked on seed 5 and by the benchmark
+RIM_OFFSET = 1.0
 
 
 def measure_subpixel(gray: np.ndarray, own: np.ndarray, others: np.ndarray, x0: int, y0: int,
@@ -137,14 +189,14 @@ def measure_subpixel(gray: np.ndarray, own: np.ndarray, others: np.ndarray, x0: 
     the outline cannot run into a neighbour).  Returns None when no closed
     outline is found (the caller then falls back to pixel measurement).
     """
-    b, k = edge_levels(gray, own, others, bg_fallback)
+    b, k, start, dist = _edge_bands(gray, own, others, bg_fallback)
     if not k > b + 1e-3:
         return None
-    level = 0.5 * (b + k)
     allowed = _dilate(own, grow) & ~others
-    work = np.where(allowed, gray, b).astype(np.float64)
-    work = np.pad(work, 1, mode="constant", constant_values=b)
-    contours = find_contours(work, level)
+    level = level_field(gray, dist, start, b, k)
+    work = np.where(allowed, gray, b).astype(np.float64) - level
+    work = np.pad(work, 1, mode="constant", constant_values=-0.5 * (k - b))
+    contours = find_contours(work, 0.0)
     best = None
     best_area = 0.0
     for c in contours:
