@@ -169,3 +169,31 @@ def test_downscale_trades_accuracy_for_time(photo_cache):
     # centroids are reported in the original frame
     assert np.median(np.hypot(m2.x_px - t2.x_px, m2.y_px - t2.y_px)) < 0.3
     assert np.median(np.abs(rel_err(m2.major_mm, t2.major_ij_mm))) <= 0.006
+
+
+@pytest.mark.parametrize("extra", [{}, REAL], ids=["clean", "degraded"])
+def test_dark_rimmed_tan_kernels(photo_cache, extra):
+    """Tan kernels whose rim is at 0.65 of their middle's brightness: one level from a band
+    inside the edge shrank them (major -0.5 to -0.7 %, Feret -0.3 %); the level at the edge
+    itself (measure.level_field) keeps both within 0.25 %, without a bias of either sign."""
+    ph = photo_cache(px_per_mm=12.0, seed=21, size=(1800, 1350), n_kernels=90, shading=0.35, **extra)
+    res, k = run(ph)
+    m, t, missed = match(k, ph.truth)
+    assert missed == 0 and len(k) == len(t)
+    e_major = rel_err(m.major_mm, t.major_ij_mm)
+    e_feret = rel_err(m.feret_mm, t.feret_mm)
+    assert np.median(np.abs(e_major)) <= 0.0025 and abs(np.median(e_major)) <= 0.002
+    assert np.median(np.abs(e_feret)) <= 0.0025 and abs(np.median(e_feret)) <= 0.002
+
+
+def test_a_fracture_is_not_taken_for_a_dark_rim(photo_cache):
+    """Broken pieces in a degraded photo: the fracture is not darkened, so the level there stays
+    half its contrast and the pieces are neither shrunk nor swollen beyond 0.5 %."""
+    ph = photo_cache(px_per_mm=12.0, seed=16, size=(1800, 1350), n_kernels=90, broken_fraction=0.4, **REAL)
+    res, k = run(ph)
+    m, t, missed = match(k, ph.truth)
+    assert missed == 0 and t.broken.sum() > 20
+    e = rel_err(m.major_mm[t.broken], t.major_ij_mm[t.broken])
+    assert abs(np.median(e)) <= 0.005
+    got, want = characteristic_sizes(k.major_mm), characteristic_sizes(t.major_ij_mm)
+    assert got["D10"] == pytest.approx(want["D10"], rel=0.008)
