@@ -59,6 +59,7 @@ CASES = [
     ("broken 30 %, degraded", dict(px_per_mm=12.0, broken_fraction=0.3, **REAL)),
     ("broken 30 % in clusters", dict(px_per_mm=12.0, broken_fraction=0.3, cluster_fraction=0.5, noise_sd=2.0,
                                      blur_px=0.6, jpeg_quality=90)),
+    ("broken 50 %, blur 1.5 px", dict(px_per_mm=12.0, broken_fraction=0.5, blur_px=1.5, noise_sd=2.0)),
 ]
 # the reference of a case, when it is not the 15 mm square
 REFS = {"18 MP scan, scratched, 2 strips": dict(ref_shape="strip", ref_mm=100.0)}

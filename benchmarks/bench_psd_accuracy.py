@@ -58,6 +58,7 @@ CASES = [
     ("broken 30 %, light+noise+blur+JPEG", dict(px_per_mm=12.0, broken_fraction=0.3, **REAL)),
     ("broken 30 % in clusters, 12 px/mm", dict(px_per_mm=12.0, broken_fraction=0.3, cluster_fraction=0.5,
                                               noise_sd=2.0, blur_px=0.6, jpeg_quality=90)),
+    ("broken 50 %, blur 1.5 px, 12 px/mm", dict(px_per_mm=12.0, broken_fraction=0.5, blur_px=1.5, noise_sd=2.0)),
     ("white on blue paper, shadows, 12 px/mm", dict(px_per_mm=12.0, background="blue_paper", colour="white",
                                                    shadow=0.5, noise_sd=3.0, jpeg_quality=85)),
     ("black cloth, coin+cap+label, 12 px/mm", dict(px_per_mm=12.0, background="black_cloth", colour="white",

@@ -143,7 +143,9 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
     near every pixel (a Gaussian of sigma 2.5 px, normalised by the band's own weight). Where the brightness rises inward between two bands RIM_OFFSET px deeper (out of
     the blur's reach), that rise is extrapolated linearly from the band's mid-depth to the
     edge; the edge brightness stays above b + (band - b) / 2. Objects too thin for the deeper
-    bands, or too small for the band, get the plain half level (b + k) / 2.
+    bands, or too small for the band, get the plain half level (b + k) / 2; a photo blurred by
+    more than about a pixel (band start beyond RIM_MAX_START) keeps the band's local level
+    without the rim's extrapolation.
     """
     g = gray.astype(np.float32)
 
@@ -164,7 +166,9 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
         return np.full(gray.shape, 0.5 * (b + k))
     s1 = start + RIM_OFFSET
     ke = k1
-    if s1 + 3.0 <= dist.max():
+    # a blur wider than the band's 1.5 px reaches the deeper bands too, and its ramp would be
+    # taken for a rim (extrapolated over the larger start): no rim correction there
+    if start <= RIM_MAX_START and s1 + 3.0 <= dist.max():
         ka, kb = along(band(s1)), along(band(s1 + 1.5))
         if ka is not None and kb is not None:
             rise = np.maximum(kb - ka, 0.0)
@@ -178,6 +182,10 @@ BLUR_FACTOR = 1.5
 # depth (px) beyond the level band of the two bands that measure the rim's brightness rise (see
 # level_field); chosen on synthetic photos of seed 11, checked on seed 5 and by the benchmark
 RIM_OFFSET = 1.0
+# the rim correction only where the level band starts this close to the edge: the blur estimate
+# of edge_levels puts photos blurred by 0.8 px (with JPEG) at 1.50-1.62 px, by 1.5 px at
+# 1.70-1.89 px, and on those the correction lengthened kernels by 1.5-4 %
+RIM_MAX_START = 1.66
 
 
 def measure_subpixel(gray: np.ndarray, own: np.ndarray, others: np.ndarray, x0: int, y0: int,

@@ -197,3 +197,16 @@ def test_a_fracture_is_not_taken_for_a_dark_rim(photo_cache):
     assert abs(np.median(e)) <= 0.005
     got, want = characteristic_sizes(k.major_mm), characteristic_sizes(t.major_ij_mm)
     assert got["D10"] == pytest.approx(want["D10"], rel=0.008)
+
+
+def test_heavy_blur_is_not_taken_for_a_dark_rim(photo_cache):
+    """Blurred by 1.5 px, the brightness still rises a few pixels inside every edge; taken for
+    a rim and extrapolated, it lengthened kernels by 1.6 % (Feret) and 2.6 % (major), more than
+    ImageJ's 1.8 / 2.6 %. The correction stays off at such blur (measure.RIM_MAX_START)."""
+    ph = photo_cache(px_per_mm=12.0, seed=31, size=(1800, 1350), n_kernels=90, broken_fraction=0.5,
+                     blur_px=1.5, noise_sd=2.0)
+    res, k = run(ph)
+    m, t, missed = match(k, ph.truth)
+    assert missed == 0
+    assert np.median(np.abs(rel_err(m.feret_mm, t.feret_mm))) <= 0.011
+    assert np.median(np.abs(rel_err(m.major_mm, t.major_ij_mm))) <= 0.02
