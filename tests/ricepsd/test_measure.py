@@ -99,8 +99,7 @@ def test_broken_kernels_are_measured(photo_cache):
     m, t, missed = match(k, ph.truth)
     assert missed == 0 and len(k) == len(t)
     assert t.broken.sum() > 15
-    # the sharp corners of a break are rounded by blur and by the half-level
-    # outline (about half a pixel at each end): a known ~1 % underestimate
+    # the sharp corners of a break are rounded by blur (about half a pixel at each end)
     assert np.median(np.abs(rel_err(m.feret_mm[t.broken], t.feret_mm[t.broken]))) <= 0.015
     assert np.median(np.abs(rel_err(m.major_mm[t.broken], t.major_ij_mm[t.broken]))) <= 0.008
 
