@@ -84,9 +84,13 @@ def tornado_png(rows: list[dict], path: Path, rpms=(700.0, 1400.0), seed_top=Non
 
     top = f"{max(rpms):g}"
     var = [r for r in rows if r["key"] != "baseline"]
-    var.sort(key=lambda r: abs(r.get(f"change_{top}", 0.0) or 0.0))
+
+    def size(r):
+        vals = [abs(r[f"change_{rpm:g}"]) for rpm in rpms if np.isfinite(r[f"change_{rpm:g}"])]
+        return max(vals) if vals else 0.0
+    var.sort(key=size)
     base = next((r for r in rows if r["key"] == "baseline"), None)
-    fig, ax = plt.subplots(figsize=(8.0, 0.45 * len(var) + 1.8))
+    fig, ax = plt.subplots(figsize=(10.0, 0.55 * len(var) + 1.8))
     y = np.arange(len(var))
     h = 0.8 / len(rpms)
     for k, rpm in enumerate(sorted(rpms)):
@@ -102,10 +106,13 @@ def tornado_png(rows: list[dict], path: Path, rpms=(700.0, 1400.0), seed_top=Non
                 ax.axvline(100 * (val / b - 1), color="k", ls=ls, lw=1, label=f"{lab} at {top} rpm")
     ax.axvline(0, color="0.4", lw=0.8)
     ax.set_yticks(y)
-    ax.set_yticklabels([f"{r['choice']}: {r['key']}" for r in var], fontsize=8)
+    def label(r):
+        gone = [f"{rpm:g}" for rpm in sorted(rpms) if not np.isfinite(r[f"change_{rpm:g}"])]
+        return f"{r['choice']}: {r['key']}" + (f"\n(no result at {', '.join(gone)} rpm)" if gone else "")
+    ax.set_yticklabels([label(r) for r in var], fontsize=8)
     ax.set_xlabel("abrasion rate against the baseline, %")
     ax.set_title("What the seed leaves open: change of Ar (one-sigma whiskers)", fontsize=10)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
