@@ -144,7 +144,7 @@ def test_warm_start_into_a_changed_mill_relocates_the_cut_grains(tmp_path):
     r = np.hypot(saved[:, 0], saved[:, 1])
     assert len(cut) > 0 and np.all(r[cut] < 0.012 * 1.5)        # the grains near the axis
     assert stop.initial_state_meta.get("relocated") is None        # by default nothing moves
-    with pytest.warns(UserWarning):
+    with pytest.warns(UserWarning, match="the grains its walls cut are moved"):
         b = Simulation(_with_block(tmp_path, f, fit="relocate"))
     assert b.initial_state_meta["relocated"] == len(cut)
     assert len(cut_bodies(b)) == 0 and b.n_active == 24
