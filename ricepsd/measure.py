@@ -152,18 +152,22 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
     def along(band):
         # normalised convolution: the band's mean grey near every pixel (sigma 2.5 px reaches
         # from the outline to the deepest band); None when the band is too small to read
-        if band.sum() < 4:
+        if np.count_nonzero(band) < 4:
             return None
-        nd = cv2.GaussianBlur(np.dstack([np.where(band, g, 0.0), band]).astype(np.float32), (0, 0), 2.5)
-        den = nd[..., 1]
-        return np.where(den > 1e-3, nd[..., 0] / np.maximum(den, 1e-12), np.median(g[band])).astype(np.float64)
+        w = band.astype(np.float32)
+        den = cv2.GaussianBlur(w, (0, 0), 2.5)
+        out = cv2.GaussianBlur(g * w, (0, 0), 2.5) / np.maximum(den, 1e-6)
+        low = den <= 1e-3
+        if low.any():
+            out[low] = float(np.median(g[band]))
+        return out
 
     def band(s0):
         return (dist >= s0) & (dist < s0 + 1.5)
 
     k1 = along(band(start))
     if k1 is None:
-        return np.full(gray.shape, 0.5 * (b + k))
+        return np.full(gray.shape, 0.5 * (b + k), np.float32)
     s1 = start + RIM_OFFSET
     ke = k1
     # a blur wider than the band's 1.5 px reaches the deeper bands too, and its ramp would be
