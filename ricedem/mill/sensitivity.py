@@ -226,12 +226,15 @@ def _index(rpms, rpm):
 NUMERICS = ("dt-half", "sample-40")     # variants of the numerics, not of the mill
 
 
-def span(rows: list[dict], rpm: float) -> tuple[float, float]:
+def span(rows: list[dict], rpm: float, with_err: bool = False):
     """Lowest and highest Ar at `rpm` over the baseline and the variants of the mill (the
-    numerics, NUMERICS, excluded)."""
-    vals = [r[f"ar_{rpm:g}_g_s"] for r in rows if r["key"] not in NUMERICS]
-    vals = [x for x in vals if math.isfinite(x)]
-    return (min(vals), max(vals)) if vals else (math.nan, math.nan)
+    numerics, NUMERICS, excluded); with `with_err` also the one-sigma errors of those two."""
+    vals = [(r[f"ar_{rpm:g}_g_s"], r[f"ar_{rpm:g}_err_g_s"]) for r in rows if r["key"] not in NUMERICS]
+    vals = [v for v in vals if math.isfinite(v[0])]
+    if not vals:
+        return (math.nan, math.nan, math.nan, math.nan) if with_err else (math.nan, math.nan)
+    lo, hi = min(vals), max(vals)
+    return (lo[0], hi[0], lo[1], hi[1]) if with_err else (lo[0], hi[0])
 
 
 def collect(out: Path, rpms=(700.0, 1400.0)) -> list[dict]:
@@ -241,15 +244,20 @@ def collect(out: Path, rpms=(700.0, 1400.0)) -> list[dict]:
     rates = {v.key: r for v in VARIANTS if (r := read_rates(out / v.key)) is not None}
     rows = table(rates, rpms)
     pd.DataFrame(rows).to_csv(out / "sensitivity.csv", index=False)
-    lo, hi = span(rows, max(rpms))
+    lo, hi, elo, ehi = span(rows, max(rpms), with_err=True)
     from .sweep import SEED_EXPERIMENT_1400_G_S, SEED_P1, SEED_P2
     seed_top = SEED_P1 * max(rpms) + SEED_P2
+
+    def inside(x):          # within the range, its ends widened by their one-sigma errors
+        return bool(lo - (elo if math.isfinite(elo) else 0.0) <= x <= hi + (ehi if math.isfinite(ehi) else 0.0))
+
     summary = {"format_version": 1, "rpm": list(rpms), "rows": rows,
                "variants": [v.describe() for v in VARIANTS if v.key in rates],
-               "range_top_rpm_g_s": [lo, hi], "seed_eq7_top_rpm_g_s": seed_top,
+               "range_top_rpm_g_s": [lo, hi], "range_top_rpm_err_g_s": [elo, ehi],
+               "seed_eq7_top_rpm_g_s": seed_top,
                "seed_experiment_1400_g_s": SEED_EXPERIMENT_1400_G_S,
-               "seed_eq7_inside_range": bool(lo <= seed_top <= hi),
-               "seed_experiment_inside_range": bool(lo <= SEED_EXPERIMENT_1400_G_S <= hi)}
+               "seed_eq7_inside_range": inside(seed_top),
+               "seed_experiment_inside_range": inside(SEED_EXPERIMENT_1400_G_S)}
     (out / "sensitivity.json").write_text(json.dumps(summary, indent=2, default=float))
     return rows
 

@@ -106,3 +106,12 @@ def test_markdown_table(tmp_path):
     assert lines[0].startswith("| choice | variant | Ar 700 rpm (g/s) |") and len(lines) == 4
     assert "| baseline |" in lines[2] and "reference" in lines[2]
     assert lines[3].startswith("| multi-sphere damping |") and "-5.0 +- " in lines[3] and "| 3 min |" in lines[3]
+
+
+def test_inside_the_range_counts_the_ends_errors(tmp_path):
+    _fake_sweep(tmp_path / "baseline", 0.042, 0.112)
+    _fake_sweep(tmp_path / "outlet-gate", 0.046, 0.1590)       # 0.159 +- 0.002: reaches 0.16
+    S.collect(tmp_path)
+    d = json.loads((tmp_path / "sensitivity.json").read_text())
+    assert d["range_top_rpm_err_g_s"] == [0.002, 0.002]
+    assert d["seed_experiment_inside_range"] is True and d["seed_eq7_inside_range"] is False
