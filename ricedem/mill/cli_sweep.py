@@ -31,7 +31,7 @@ def _split_args(args, rpms):
 @click.option("--jobs", type=int, default=None, help="Runs at once (default: as many as cores and speeds).")
 @click.option("--grid", "grids", multiple=True, metavar="KEY=V1,V2,...",
               help="Sweep any scene value (repeatable; the runs are the Cartesian product), "
-                   "e.g. --grid rpm=700,1050,1400 --grid walls.ribs.params.angle_deg=45,60,75.")
+                   "e.g. --grid rpm=700,1050,1400 --grid walls.ribs.params.rib_angle_deg=45,60,75.")
 @click.option("--backend", type=click.Choice(["auto", "serial", "process", "dask"]), default="auto",
               show_default=True, help="How runs are spread (dask: pip install 'ricemill[dask]').")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="An existing Dask cluster, e.g. tcp://host:8786.")

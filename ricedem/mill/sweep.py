@@ -190,7 +190,7 @@ def write_comparison(out: Path, run_dirs: list[Path], rpms: list[float], fit: di
 
 
 def parse_grid(items) -> dict[str, list]:
-    """``["rpm=700,1050", "walls.ribs.params.angle_deg=45,60"]`` -> ordered dict of value lists."""
+    """``["rpm=700,1050", "walls.ribs.params.rib_angle_deg=45,60"]`` -> ordered dict of value lists."""
     grid: dict[str, list] = {}
     for it in items:
         if "=" not in it:
