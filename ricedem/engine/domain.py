@@ -100,30 +100,41 @@ def insert_due(st, d: dict, templates: dict, fname: str) -> None:
         if not len(ids):
             continue
         t = templates[st.template_keys[st.btemplate[ids[0]]]]
-        lo, hi = region_bounds(f["region"])
-        m = 2 * t.bounding_radius + st.skin
-        act = st.active[st.sbody]
-        near = act & np.all(st.spos > lo - m, axis=1) & np.all(st.spos < hi + m, axis=1)
         rng = np.random.default_rng([d["simulation"]["seed"], f["seed"], st.step_count])
-        cen, qs = place_bodies(rng, f["region"], len(ids), t.offsets, t.radii, t.bounding_radius,
-                               np.ascontiguousarray(st.spos[near]),
-                               np.ascontiguousarray(st.srad[near]), f["max_tries"],
-                               orient=t.n_spheres > 1)
+        cen, qs = free_places(st, f, t, len(ids), rng)
         k = len(cen)
         if k < len(ids) and f["rate"] is None:
             raise SceneError(f"{fname}: factories[{fi}] ({f['name']}): placed only "
                              f"{st.fac_inserted[fi] + k} of {f['count']} bodies in its region; "
                              "enlarge the region, lower count, or give a rate")
-        use = ids[:k]
-        st.bpos[use] = cen
-        st.bquat[use] = qs
-        st.bvel[use] = f["velocity"]
-        st.bL[use] = 0.0
-        st.bomega[use] = 0.0
-        st.bF[use] = 0.0
-        st.bT[use] = 0.0
-        st.active[use] = True
-        place_spheres(st, use)
+        put_bodies(st, ids[:k], cen, qs, f["velocity"])
         st.fac_inserted[fi] += k
-        if k:
-            st.force_rebuild = True
+
+
+def free_places(st, f: dict, t, n: int, rng):
+    """Up to n places (centres, quaternions) for bodies of template t in factory f's region,
+    clear of the active spheres there."""
+    lo, hi = region_bounds(f["region"])
+    m = 2 * t.bounding_radius + st.skin
+    act = st.active[st.sbody]
+    near = act & np.all(st.spos > lo - m, axis=1) & np.all(st.spos < hi + m, axis=1)
+    return place_bodies(rng, f["region"], n, t.offsets, t.radii, t.bounding_radius,
+                        np.ascontiguousarray(st.spos[near]), np.ascontiguousarray(st.srad[near]),
+                        f["max_tries"], orient=t.n_spheres > 1)
+
+
+def put_bodies(st, ids, cen, qs, velocity) -> None:
+    """Make bodies `ids` active at centres `cen`, orientations `qs`, moving at `velocity`,
+    without spin, force or torque; their spheres are placed and the lists marked stale."""
+    if not len(ids):
+        return
+    st.bpos[ids] = cen
+    st.bquat[ids] = qs
+    st.bvel[ids] = velocity
+    st.bL[ids] = 0.0
+    st.bomega[ids] = 0.0
+    st.bF[ids] = 0.0
+    st.bT[ids] = 0.0
+    st.active[ids] = True
+    place_spheres(st, ids)
+    st.force_rebuild = True

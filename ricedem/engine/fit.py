@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .insertion import place_bodies, region_bounds
+from .domain import free_places, put_bodies
 from .kernels import closest_on_triangle
 
 LIMIT = 0.5      # overlap / radius beyond which a saved grain counts as cut by a wall
@@ -119,7 +119,6 @@ def relocate(st, slots, d: dict, templates: dict, fname: str, tries: int = 5) ->
 
 def _place(st, slots, d: dict, templates: dict, fname: str, round_: int) -> None:
     from ..scene import SceneError
-    from .bodies import place_spheres
     st.active[slots] = False
     for fi in np.unique(st.bfactory[slots]):
         if fi < 0:
@@ -128,21 +127,9 @@ def _place(st, slots, d: dict, templates: dict, fname: str, round_: int) -> None
         f = d["factories"][fi]
         ids = slots[st.bfactory[slots] == fi]
         t = templates[st.template_keys[st.btemplate[ids[0]]]]
-        lo, hi = region_bounds(f["region"])
-        m = 2 * t.bounding_radius + st.skin
-        act = st.active[st.sbody]
-        near = act & np.all(st.spos > lo - m, axis=1) & np.all(st.spos < hi + m, axis=1)
         rng = np.random.default_rng([d["simulation"]["seed"], f["seed"], 7919, round_])
-        cen, qs = place_bodies(rng, f["region"], len(ids), t.offsets, t.radii, t.bounding_radius,
-                               np.ascontiguousarray(st.spos[near]), np.ascontiguousarray(st.srad[near]),
-                               f["max_tries"], orient=t.n_spheres > 1)
+        cen, qs = free_places(st, f, t, len(ids), rng)
         if len(cen) < len(ids):
             raise SceneError(f"{fname}: simulation.initial_state_fit: only {len(cen)} of the {len(ids)} "
                              f"grains cut by the walls fit into factories[{fi}]'s region; enlarge it")
-        st.bpos[ids] = cen
-        st.bquat[ids] = qs
-        for k in ("bvel", "bL", "bomega", "bF", "bT"):
-            getattr(st, k)[ids] = 0.0
-        st.active[ids] = True
-        place_spheres(st, ids)
-    st.force_rebuild = True
+        put_bodies(st, ids, cen, qs, 0.0)
