@@ -152,15 +152,13 @@ def apply_state(sim, path) -> dict:
     if d["meta"].get("geometry") not in (None, fp):
         import warnings
         if sim.scene.data["simulation"].get("initial_state_fit") == "relocate":
-            warnings.warn(f"{path}: saved from a scene with other walls or grain templates than "
-                          f"{sim.scene.fname}; the grains its walls cut are moved to their "
-                          "factory's region (simulation.initial_state_fit)", stacklevel=3)
+            what = "the grains its walls cut are moved to their factory's region (simulation.initial_state_fit)"
         else:
-            warnings.warn(f"{path}: saved from a scene with other walls or grain templates than "
-                          f"{sim.scene.fname}; grains may start inside a wall (the overlap guard "
-                          "stops such a run). Save a state from a run of this scene, or set "
-                          "simulation.initial_state_fit = \"relocate\" to move the grains the walls "
-                          "cut to their factory's region.", stacklevel=3)
+            what = ("grains may start inside a wall (the overlap guard stops such a run). Save a state "
+                    "from a run of this scene, or set simulation.initial_state_fit = \"relocate\" to "
+                    "move the grains the walls cut to their factory's region.")
+        warnings.warn(f"{path}: saved from a scene with other walls or grain templates than "
+                      f"{sim.scene.fname}; {what}", stacklevel=3)
     names = {str(n): float(a) for n, a in zip(d["wall_names"], d["wall_angles"])}
     walls = sim.scene.data["walls"]
     unphased = wall_angles(walls, sim.t)          # where the scene's own motion puts each rotor now

@@ -11,8 +11,8 @@ one contact: the restitution of the body pair is e again. The stiffness is uncha
 n is counted from the touch flags of the previous step (carried across list rebuilds): the
 contacts of the pair that touched then, plus this one if it is new. So a contact's first step
 damps as if the others that start at the same step were not there yet; over a contact that
-lasts tens of steps this moves the rebound speed by well under one per cent (the test in
-tests/ricedem/test_shared_damping.py states its tolerance).
+lasts tens of steps this moves the rebound speed by well under one per cent (`ricedem verify
+--case multisphere_damping` states its tolerance).
 """
 import numpy as np
 from numba import njit, prange
