@@ -102,6 +102,11 @@ def edge_levels(gray: np.ndarray, own: np.ndarray, others: np.ndarray, bg_fallba
     return b, k
 
 
+def _band(dist: np.ndarray, start: float) -> np.ndarray:
+    """The pixels from `start` to `start` + 1.5 px inside the edge (`dist`: inside distance)."""
+    return (dist >= start) & (dist < start + 1.5)
+
+
 def _edge_bands(gray, own, others, bg_fallback, ring=(2, 5), inner_px=1.5):
     """edge_levels' b and k, the band's start (px inside the edge) and the inside distance."""
     near = _dilate(own, ring[0])
@@ -111,7 +116,7 @@ def _edge_bands(gray, own, others, bg_fallback, ring=(2, 5), inner_px=1.5):
     dist = cv2.distanceTransform(np.pad(own, 1).view(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
 
     def band_level(start):
-        band = (dist >= start) & (dist < start + 1.5)
+        band = _band(dist, start)
         if band.sum() < 4:
             band = dist >= max(dist.max() * 0.5, 0.5)
         return float(np.median(gray[band]))
@@ -140,9 +145,9 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
     A kernel darkens towards its rim (its surface turns away from the light), but not along a
     fracture, so one level for the whole object puts the outline inside a domed side or
     outside a fracture. Here the band `start` px inside the edge is read locally: its mean grey
-    near every pixel (a Gaussian of sigma 2.5 px, normalised by the band's own weight). Where the brightness rises inward between two bands RIM_OFFSET px deeper (out of
-    the blur's reach), that rise is extrapolated linearly from the band's mid-depth to the
-    edge; the edge brightness stays above b + (band - b) / 2. Objects too thin for the deeper
+    near every pixel (a Gaussian of sigma 2.5 px, normalised by the band's own weight). Where
+    the brightness rises inward between two bands RIM_OFFSET px deeper (out of the blur's
+    reach), that rise is extrapolated linearly from the band's mid-depth to the edge; the edge brightness stays above b + (band - b) / 2. Objects too thin for the deeper
     bands, or too small for the band, get the plain half level (b + k) / 2; a photo blurred by
     more than about a pixel (band start beyond RIM_MAX_START) keeps the band's local level
     without the rim's extrapolation.
@@ -162,10 +167,7 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
             out[low] = float(np.median(g[band]))
         return out
 
-    def band(s0):
-        return (dist >= s0) & (dist < s0 + 1.5)
-
-    k1 = along(band(start))
+    k1 = along(_band(dist, start))
     if k1 is None:
         return np.full(gray.shape, 0.5 * (b + k), np.float32)
     s1 = start + RIM_OFFSET
@@ -173,7 +175,7 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
     # a blur wider than the band's 1.5 px reaches the deeper bands too, and its ramp would be
     # taken for a rim (extrapolated over the larger start): no rim correction there
     if start <= RIM_MAX_START and s1 + 3.0 <= dist.max():
-        ka, kb = along(band(s1)), along(band(s1 + 1.5))
+        ka, kb = along(_band(dist, s1)), along(_band(dist, s1 + 1.5))
         if ka is not None and kb is not None:
             rise = np.maximum(kb - ka, 0.0)
             ke = np.maximum(k1 - rise * (start + 0.75) / 1.5, b + 0.5 * (k1 - b))
