@@ -190,26 +190,26 @@ def table(rates: dict[str, Rates], rpms=(700.0, 1400.0)) -> list[dict]:
         if r is None:
             continue
         row = {"key": v.key, "choice": v.choice, "variant": v.label, "fidelity": v.fidelity}
+
+        def against_base(x, ex, bx, bex):
+            if v.key == "baseline":
+                return 0.0, 0.0
+            return _change(x, ex, bx, bex) if base is not None else (math.nan, math.nan)
+
         for rpm in rpms:
             tag = f"{rpm:g}"
             i = _index(r.rpm, rpm)
             ar, er = (r.ar[i], r.err[i]) if i is not None else (math.nan, math.nan)
             row[f"ar_{tag}_g_s"], row[f"ar_{tag}_err_g_s"] = ar, er
             j = _index(base.rpm, rpm) if base else None
-            if j is not None and v.key != "baseline":
-                row[f"change_{tag}"], row[f"change_{tag}_err"] = _change(ar, er, base.ar[j], base.err[j])
-            else:
-                row[f"change_{tag}"], row[f"change_{tag}_err"] = (0.0, 0.0) if v.key == "baseline" else (math.nan, math.nan)
+            bx, bex = (base.ar[j], base.err[j]) if j is not None else (math.nan, math.nan)
+            row[f"change_{tag}"], row[f"change_{tag}_err"] = against_base(ar, er, bx, bex)
         top = _index(r.rpm, max(rpms))
         for t in ("pp", "pr", "ps"):
             row[f"{t}_{max(rpms):g}_g_s"] = r.by_type[top][t] if top is not None else math.nan
         row["p1"], row["p1_err"] = r.p1, r.p1_err
-        if v.key == "baseline":
-            row["change_p1"], row["change_p1_err"] = 0.0, 0.0
-        elif base:
-            row["change_p1"], row["change_p1_err"] = _change(r.p1, r.p1_err, base.p1, base.p1_err)
-        else:
-            row["change_p1"], row["change_p1_err"] = math.nan, math.nan
+        row["change_p1"], row["change_p1_err"] = against_base(r.p1, r.p1_err, base.p1 if base else math.nan,
+                                                              base.p1_err if base else math.nan)
         row["cpu_s"] = r.wall_s            # the runs' wall time summed (one thread each in a sweep)
         row["steady_state_reached"] = all(x is not False for x in r.steady)
         rows.append(row)
