@@ -8,9 +8,11 @@ with one line naming the file.
 
 Layout: ``t`` (sample times), ``count``/``fn``/``ds``/``wear`` (samples x
 regions x types), ``wear_all`` (samples x 4), ``grains_in`` and ``grains_t``,
-the chunk arrays ``chunk_<key>`` (chunks x ...), ``profile_t`` and
-``profile_exact`` (timeseries rows x slots x 4), and ``meta``: JSON with the
-version, the scalars, the chunk scalars and the time series rows.
+the chunk arrays ``chunk_<key>`` (chunks x ...), the chunk in progress ``open_<key>``,
+the residence tracking ``res_zone``/``res_since`` (per grain), ``res_passes`` (exit time, time
+in the chamber) and ``res_returns``, ``profile_t`` and ``profile_exact`` (timeseries rows x
+slots x 4), and ``meta``: JSON with the version, the scalars, the chunk scalars (those of the
+chunk in progress as ``open``, null when none) and the time series rows.
 """
 from __future__ import annotations
 
@@ -25,11 +27,12 @@ from ricemill.jsonutil import json_default
 
 STATE_FILE = "mill_observer_state.npz"
 LEGACY_FILE = "mill_observer_state.pkl"
-VERSION = 2
+VERSION = 3
 _SAMPLE_KEYS = ("count", "fn", "ds", "new", "wear", "wear_all", "grains_in", "torque")
 _CHUNK_ARRAYS = ("grain", "presence", "profile", "pdf_counts", "impact_counts", "screen")
 _CHUNK_SCALARS = ("first", "t0", "n", "pdf_n", "pdf_above", "pdf_overflow", "impact_n", "impact_above",
                   "impact_overflow", "impact_known")
+_RESIDENCE = {"zone": np.int8, "since": np.float64, "passes": np.float64, "returns": np.float64}
 
 
 class StateFileError(ValueError):
@@ -64,10 +67,19 @@ def save(path, *, t: float, step: int, stats: dict, timeseries: list, next_ts: f
         rows = [c[k] for c in chunks if k in c]
         if len(rows) == len(chunks) and rows:
             arrays[f"chunk_{k}"] = _stack(rows, ())
+    open_chunk = stats.get("_open")
+    if open_chunk is not None:
+        for k in _CHUNK_ARRAYS:
+            if k in open_chunk:
+                arrays[f"open_{k}"] = np.asarray(open_chunk[k])
+    for k, dtype in _RESIDENCE.items():
+        if stats.get("_residence") is not None:
+            arrays[f"res_{k}"] = np.asarray(stats["_residence"][k], dtype)
     arrays["profile_t"] = np.array([p[0] for p in profile_exact], np.float64)
     arrays["profile_exact"] = _stack([p[1] for p in profile_exact], (0, 0))
     meta = {"version": VERSION, "t": float(t), "step": int(step), "next_ts": float(next_ts),
             "chunks": [{k: c[k] for k in _CHUNK_SCALARS if k in c} for c in chunks],
+            "open": None if open_chunk is None else {k: open_chunk[k] for k in _CHUNK_SCALARS if k in open_chunk},
             "timeseries": timeseries}
     meta["sha256"] = _digest(arrays)
     arrays["meta"] = np.array(json.dumps(meta, allow_nan=True, default=json_default))
@@ -106,6 +118,11 @@ def load(path) -> dict:
                 d[k] = arrays[f"chunk_{k}"][i]
         chunks.append(d)
     stats = {"t": arrays["t"].tolist(), "_grains_t": arrays["grains_t"].tolist(), "_chunks": chunks}
+    if meta.get("open") is not None:
+        stats["_open"] = dict(meta["open"], **{k: arrays[f"open_{k}"] for k in _CHUNK_ARRAYS
+                                                if f"open_{k}" in arrays})
+    if all(f"res_{k}" in arrays for k in _RESIDENCE):
+        stats["_residence"] = {k: arrays[f"res_{k}"] for k in _RESIDENCE}
     for k in _SAMPLE_KEYS:
         stats[f"_{k}"] = list(arrays[k]) if k in arrays else []
     profile = list(zip(arrays["profile_t"].tolist(), list(arrays["profile_exact"])))

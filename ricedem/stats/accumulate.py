@@ -117,31 +117,64 @@ class ContactStatistics:
     def _histogram(self) -> VelocityHistogram:
         return VelocityHistogram(self.pdf_v_max, self.pdf_bins, self.breakage_speed)
 
+    def _chunk_record(self) -> dict:
+        """The current chunk's sums as one record (the form of ``self._chunks``)."""
+        return {"first": self._chunk_first, "t0": self.t[self._chunk_first],
+                "n": len(self.t) - self._chunk_first,
+                "grain": self._chunk_grain, "presence": self._chunk_presence,
+                "profile": self._chunk_profile, "pdf_counts": self.pdf.counts,
+                **({"screen": self._chunk_screen} if self._chunk_screen is not None else {}),
+                "pdf_n": self.pdf.n, "pdf_above": self.pdf.above,
+                "pdf_overflow": self.pdf.overflow, "impact_counts": self.impact.counts,
+                "impact_n": self.impact.n, "impact_above": self.impact.above,
+                "impact_overflow": self.impact.overflow,
+                "impact_known": self.impact_known}
+
     def close_chunk(self) -> None:
         """End the current chunk (a later averaging window may start here)."""
         if len(self.t) > self._chunk_first:
-            self._chunks.append({"first": self._chunk_first, "t0": self.t[self._chunk_first],
-                                 "n": len(self.t) - self._chunk_first,
-                                 "grain": self._chunk_grain, "presence": self._chunk_presence,
-                                 "profile": self._chunk_profile, "pdf_counts": self.pdf.counts,
-                                 **({"screen": self._chunk_screen} if self._chunk_screen is not None else {}),
-                                 "pdf_n": self.pdf.n, "pdf_above": self.pdf.above,
-                                 "pdf_overflow": self.pdf.overflow, "impact_counts": self.impact.counts,
-                                 "impact_n": self.impact.n, "impact_above": self.impact.above,
-                                 "impact_overflow": self.impact.overflow,
-                                 "impact_known": self.impact_known})
+            self._chunks.append(self._chunk_record())
         self._open_chunk()
 
     def state_dict(self) -> dict:
-        """Everything needed to continue after a restart (chunk closed first)."""
-        self.close_chunk()
-        return {k: getattr(self, k) for k in ("t", "_count", "_fn", "_ds", "_new", "_wear", "_wear_all",
-                                              "_grains_in", "_grains_t", "_chunks", "_torque")}
+        """Everything needed to continue after a restart. The chunk in progress is kept open (its
+        sums go in ``_open``): a checkpoint must not cut a chunk short, since the per-grain series
+        keep full chunks only and take them as consecutive."""
+        d = {k: getattr(self, k) for k in ("t", "_count", "_fn", "_ds", "_new", "_wear", "_wear_all",
+                                           "_grains_in", "_grains_t", "_chunks", "_torque")}
+        d["_open"] = self._chunk_record() if len(self.t) > self._chunk_first else None
+        d["_residence"] = {"zone": self._zone, "since": self._since,
+                           "passes": np.asarray(self._passes, np.float64).reshape(-1, 2),
+                           "returns": np.asarray(self._returns, np.float64)}
+        return d
 
     def load_state_dict(self, state: dict) -> None:
+        state = dict(state)
+        open_chunk = state.pop("_open", None)
+        resid = state.pop("_residence", None)
         for k, v in state.items():
             setattr(self, k, v)
         self._open_chunk()
+        if open_chunk is not None:
+            self._chunk_first = int(open_chunk["first"])
+            self._chunk_grain = np.array(open_chunk["grain"], np.float64)
+            self._chunk_presence = np.array(open_chunk["presence"], np.float64)
+            self._chunk_profile = np.array(open_chunk["profile"], np.float64)
+            if self._chunk_screen is not None and "screen" in open_chunk:
+                self._chunk_screen = np.array(open_chunk["screen"], np.float64)
+            for h, name in ((self.pdf, "pdf"), (self.impact, "impact")):
+                h.counts = np.array(open_chunk[f"{name}_counts"], np.int64)
+                h.n = int(open_chunk[f"{name}_n"])
+                h.above = int(open_chunk[f"{name}_above"])
+                h.overflow = int(open_chunk[f"{name}_overflow"])
+            self.impact_known = bool(open_chunk["impact_known"])
+        else:
+            self._chunk_first = len(self.t)
+        if resid is not None:
+            self._zone = np.array(resid["zone"], np.int8)
+            self._since = np.array(resid["since"], np.float64)
+            self._passes = [(float(a), float(b)) for a, b in np.asarray(resid["passes"]).reshape(-1, 2)]
+            self._returns = [float(x) for x in resid["returns"]]
 
     @property
     def n_samples(self) -> int:
