@@ -14,8 +14,12 @@ Per dumped step every contact becomes one row of a ricedem-style contact sample:
   v_i + w_i x (c - x_i) - v_wall(c) (LIGGGHTS dumps the wall's surface velocity at c);
 
 and the samples go through the project's own :class:`ricedem.stats.ContactStatistics` (regions,
-pp/pr/ps, Archard, porosity, |v_n| PDF, block errors) and ``ricedem.mill.output`` writers, so the
-files are computed exactly as ``ricedem simulate`` computes them.
+pp/pr/ps, Archard, porosity, |v_n| PDF, block errors, shaft torque from the wall forces on the
+driven meshes, the screen pressure map, residence passes from the atom ids),
+:func:`ricedem.mill.results.derived_results` and the ``ricedem.mill.output`` writers, so the
+files are computed exactly as ``ricedem simulate`` computes them. Residence times are resolved
+to one dump interval, not one sample interval of ricedem; impact speeds (a contact's first step)
+are not known from dumps that are many steps apart.
 """
 from __future__ import annotations
 
@@ -93,7 +97,8 @@ def _col(cols, names):
 def _no_contacts() -> dict:
     z = np.zeros(0)
     return {"body_i": z.astype(np.int64), "body_j": z.astype(np.int64), "wall": z.astype(np.int64),
-            "point": np.zeros((0, 3)), "fn": z, "vt": z, "vn": z}
+            "point": np.zeros((0, 3)), "fn": z, "vt": z, "vn": z, "force": np.zeros((0, 3)),
+            "normal": np.zeros((0, 3))}
 
 
 def pair_contacts(arr, omega, radius):
@@ -118,7 +123,7 @@ def pair_contacts(arr, omega, radius):
     vt = np.linalg.norm(vrel - vn_s[:, None] * n, axis=1)
     fn = -np.einsum("ij,ij->i", F, n)          # F is the force on i; repulsion points from j to i
     return {"body_i": ii - 1, "body_j": jj - 1, "wall": np.full(len(arr), -1, np.int64),
-            "point": point, "fn": fn, "vt": vt, "vn": np.abs(vn_s)}
+            "point": point, "fn": fn, "vt": vt, "vn": np.abs(vn_s), "force": F, "normal": n}
 
 
 def wall_contacts(arr, omega, mesh_order, radius=None, contact_point="ricedem"):
@@ -155,7 +160,22 @@ def wall_contacts(arr, omega, mesh_order, radius=None, contact_point="ricedem"):
         raise AnalyzeError(f"dump.wall: mesh index {mesh.max()} but the deck has {len(order)} meshes "
                            "(dump from another deck?)")
     return {"body_i": ii - 1, "body_j": np.full(len(arr), -1, np.int64), "wall": order[mesh],
-            "point": c, "fn": fn, "vt": vt, "vn": np.abs(vn_s)}
+            "point": c, "fn": fn, "vt": vt, "vn": np.abs(vn_s), "force": F, "normal": n}
+
+
+def _driven(walls):
+    """({part: [scene wall indices]}, (point, unit axis)) of the driven rotating walls, as the mill
+    observer's torque uses them; ({}, None) when no wall is driven."""
+    parts: dict = {}
+    axis = None
+    for w in walls:
+        m = w.get("motion") or {}
+        if m.get("type") == "rotate" and m.get("driven"):
+            parts.setdefault(w["part"], []).append(int(w["index"]))
+            if axis is None:
+                ax = np.asarray(m.get("axis", [0.0, 0.0, 1.0]), np.float64)
+                axis = (np.asarray(m.get("point", [0.0, 0.0, 0.0]), np.float64), ax / np.linalg.norm(ax))
+    return parts, axis
 
 
 def _cat(a, b):
@@ -190,8 +210,11 @@ def _load_meta(run_dir: Path) -> dict:
 def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
     """Analyse a LIGGGHTS run folder; write the ricedem result files into `out_dir`
     (default: the run folder). Returns the summary dict (also written as summary.json)."""
-    from ricedem.mill.output import mill_summary, write_all
+    from ricedem.mill.dimensions import MillDimensions
+    from ricedem.mill.output import mill_summary, write_all, write_residence
+    from ricedem.mill.results import derived_results
     from ricedem.stats import ContactStatistics, Regions, detect_steady_state
+    from ricedem.stats.pressure import ScreenMap
 
     run_dir = Path(run_dir)
     out = Path(out_dir) if out_dir is not None else run_dir
@@ -214,11 +237,21 @@ def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
     dt = float(meta["dt"])
     n_grains = int(meta["n_particles"])
     parts = [w["part"] for w in meta["walls"]]
+    dims = MillDimensions(**st["mill_dimensions"])
+    torque_parts, torque_axis = _driven(meta["walls"])
+    screen_map = (ScreenMap(dims.screen_sides, dims.screen_apothem, dims.screen_rotation, dims.rib_z0,
+                            dims.screen_top, int(p["screen_strips_per_face"]), int(p["screen_bands"]))
+                  if p.get("screen_map") else None)
     stats = ContactStatistics(regions, parts, n_grains, dt, region_volume=st["region_volume_m3"],
                               particle_volume=meta["grain_volume_m3"], k=float(p["archard_k"]),
                               h=float(p["hardness"]), rho=float(meta["grain_density_kg_m3"]),
-                              pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]))
+                              pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]),
+                              torque_parts=torque_parts, torque_axis=torque_axis, screen_map=screen_map)
     stats.pdf.threshold = float(p["breakage_speed"])
+    # a wall contact is binned half a grain radius (the export's median) back into its grain, as
+    # the mill observer bins its own with half the smallest sphere radius (ricedem.mill.observe):
+    # a grain touching the screen from the chamber side then counts, one from the annulus not
+    stats.wall_shift = 0.5 * float(meta["grain_radius_m"])
     shaft_start = float(st["shaft_start_s"])
     ts_every = float(p["timeseries_every"])
 
@@ -265,7 +298,7 @@ def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
             next_ts = t + ts_every - 1e-12
         if t >= shaft_start - 1e-12:
             stats.add_sample(t, c["body_i"], c["body_j"], c["wall"], c["point"], c["fn"], c["vt"], c["vn"],
-                             grain_pos=pos)
+                             normal=c["normal"], force=c["force"], grain_pos=pos, grain_ids=ids - 1)
         last = (astep, a)
         n_frames += 1
     if last is None:
@@ -277,8 +310,11 @@ def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
              "region_volume_m3": st["region_volume_m3"], "grain_volume_m3": meta["grain_volume_m3"],
              "archard": {"K": stats.k, "H_Pa": stats.h, "rho_kg_m3": stats.rho, "pp_counted_twice": True},
              "mill_dimensions": st["mill_dimensions"]}
+    derived = derived_results(stats, res, float(st["rpm"]), float(meta["grain_volume_m3"]) * stats.rho)
+    extra.update(derived["extra"])
     msum = mill_summary(res, steady, extra)
-    write_all(out, res, timeseries, msum)
+    write_residence(out, derived["residence_times_s"])
+    write_all(out, res, timeseries, msum, convergence=derived["convergence"], screen=derived["screen"])
     _write_particles(out / "particles_final.csv", last[1])
     steps = int(last[0])
     wall_s = loop_time(run_dir)

@@ -29,13 +29,14 @@ from pathlib import Path
 import numpy as np
 
 from ricedem.scene import driven_walls
-from ricedem.stats import ContactStatistics, Regions, circulation, detect_steady_state, wall_types
+from ricedem.stats import ContactStatistics, Regions, detect_steady_state, wall_types
 from ricedem.stats.pressure import ScreenMap
 from ricedem.stats.profile import slot_layout, slot_work
 
 from .dimensions import MillDimensions
 from . import state as state_file
 from .output import mill_summary, write_all, write_residence
+from .results import derived_results
 
 BUILDER = "ricedem.mill.geometry:build_part"
 STATE_FILE = state_file.STATE_FILE
@@ -348,45 +349,18 @@ class MillObserver:
                              "pp_counted_twice": True},
                  "mill_dimensions": self.dims.to_dict(), "resumed_from_s": self.resumed_from}
         extra.update(self.exact_whole_mill(res["t_first"]))
-        conv = self._circulation(res)
+        derived = derived_results(self.stats, res, self.rpm, self.grain_mass)
+        extra.update(derived["extra"])
         profile = self._profile(res)
-        if conv is not None:
-            extra["grain_wear_circulation"] = conv[0]
         if profile is not None:
             extra["wear_profile"] = profile["summary"]
-        if "torque_N_m" in res:
-            omega = self.rpm * 2 * np.pi / 60.0
-            extra["shaft_torque_N_m"] = res["torque_N_m"]
-            extra["shaft_torque_err_N_m"] = res["torque_N_m_err"]
-            extra["shaft_power_W"] = {k: -v * omega for k, v in res["torque_N_m"].items()}
-            extra["shaft_power_err_W"] = {k: v * abs(omega) for k, v in res["torque_N_m_err"].items()}
-        screen = None
-        if "screen_force_N" in res:
-            sm = self.stats.screen_map
-            screen = sm.table(res["screen_force_N"])
-            extra["screen_pressure"] = sm.summary(res["screen_force_N"])
-            cn, fn = res["contact_number"][:, 2], res["mean_normal_force_N"][:, 2]
-            extra["screen_pressure"]["regions_total_normal_force_N"] = float(np.nansum(cn * fn))
-        resid = self.stats.residence(res["t_first"])
-        extra["residence"] = {k: v for k, v in resid.items() if k != "times_s"}
         summary = mill_summary(res, steady, extra)
-        write_residence(self.out, resid["times_s"])
-        write_all(self.out, res, self.timeseries, summary,
-                  convergence=conv[1] if conv is not None else None,
-                  profile=profile["rows"] if profile is not None else None, screen=screen)
+        write_residence(self.out, derived["residence_times_s"])
+        write_all(self.out, res, self.timeseries, summary, convergence=derived["convergence"],
+                  profile=profile["rows"] if profile is not None else None, screen=derived["screen"])
         self.result = res
         self.summary_extra = summary
         return summary
-
-    def _circulation(self, res: dict):
-        """Per-grain wear spread against window length (summary block, table), or None."""
-        w = res["grain_chunk_volume_m3"]
-        if w.shape[0] < 4:
-            warnings.warn(f"mill observer: {w.shape[0]} chunks of {res['chunk_s']:.3g} s in the averaging "
-                          "window; no per-grain wear spread (grain_wear_convergence.csv) computed. Run longer.")
-            return None
-        pres = res["grain_chunk_presence"]
-        return circulation.analyse(w, res["chunk_s"], pres if pres.shape == w.shape else None, self.grain_mass)
 
     def _profile(self, res: dict):
         """The wear profile along the grain (rows of wear_profile.csv, summary block), or None."""

@@ -164,17 +164,19 @@ def test_analyze_tables_match_hand_computation(run_dir, tmp_path):
     assert json.loads((res / "summary.json").read_text())["abrasion_rate_g_s"] == s["abrasion_rate_g_s"]
 
 
-def test_ricedem_contact_point_moves_screen_contact_outward(run_dir, tmp_path):
-    """With ricedem's point (half the overlap beyond the wall) the screen contact at 0.1 um inside
-    the flat moves 5 um outside it: it is then binned (or not) as ricedem bins its own."""
+def test_screen_contact_from_the_chamber_counts_with_either_point(run_dir, tmp_path):
+    """With ricedem's point (half the overlap beyond the wall) the screen contact 0.1 um inside the
+    flat lies 5 um outside the octagon; the region test moves it half a grain radius back into
+    its grain (as the mill observer does), so it is a ps contact of region 5 with either point."""
     out, _ = run_dir
-    s = analyze_dir(out, tmp_path / "r")
-    assert s["contact_point"] == "ricedem"
-    assert s["abrasion_rate_g_s"]["pp"] == pytest.approx(2 * 0.02 * 0.1 * K_H_RHO)
     from ricedem.stats import Regions
     reg = Regions(z0=0.05, dz=0.0025, n=8, apothem=APOTHEM, sides=8)
-    outside = reg.index(np.array([[APOTHEM - 1e-7 + DELTA / 2, 0, 0.0605]]))[0] == -1
-    assert (s["abrasion_rate_g_s"]["ps"] == 0.0) == outside
+    assert reg.index(np.array([[APOTHEM - 1e-7 + DELTA / 2, 0, 0.0605]]))[0] == -1
+    for point in ("ricedem", "surface"):
+        s = analyze_dir(out, tmp_path / point, contact_point=point)
+        assert s["contact_point"] == point
+        assert s["abrasion_rate_g_s"]["pp"] == pytest.approx(2 * 0.02 * 0.1 * K_H_RHO)
+        assert s["abrasion_rate_g_s"]["ps"] == pytest.approx(0.04 * 0.2 * K_H_RHO, rel=1e-9)
 
 
 def test_errors_name_file_and_fix(run_dir, tmp_path):
@@ -203,3 +205,56 @@ def test_cli_analyze(run_dir, tmp_path):
     assert r.exit_code == 0, r.output
     for f in ("regions.csv", "porosity.csv", "velocity_pdf.csv", "timeseries.csv", "summary.json"):
         assert (tmp_path / "c" / f).exists()
+
+
+def test_shaft_torque_and_power_from_the_rib_contact(run_dir, tmp_path):
+    """Grain 3 presses on a rib (driven, 1400 rpm) with 0.05 N along -x at y = 12.5 mm: the rib feels
+    +0.05 N x, a torque -0.0125 * 0.05 N m about +z; the shaft delivers -torque * omega. The screen
+    contact (static wall) adds nothing."""
+    out, _ = run_dir
+    for point in ("surface", "ricedem"):
+        s = analyze_dir(out, tmp_path / point, contact_point=point)
+        tq = -0.0125 * 0.05
+        assert s["shaft_torque_N_m"]["total"] == pytest.approx(tq, rel=1e-9)
+        assert s["shaft_torque_N_m"]["ribs"] == pytest.approx(tq, rel=1e-9)
+        assert s["shaft_torque_N_m"]["shaft"] == 0.0
+        assert s["shaft_torque_err_N_m"]["total"] == pytest.approx(0.0, abs=1e-15)
+        assert s["shaft_power_W"]["total"] == pytest.approx(-tq * 1400 * 2 * math.pi / 60, rel=1e-9)
+
+
+def test_residence_from_a_scripted_trajectory(run_dir, tmp_path):
+    """Grain 1 waits below region 1 for 3 dumps, is in the chamber for 10 and above it after: one
+    pass of 10 dump intervals. The other grains never leave their regions: no pass."""
+    out, meta = run_dir
+    scripted = tmp_path / "lig"
+    scripted.mkdir()
+    for f in ("ricemill_export.json", "dump.pair", "dump.wall", "log.liggghts"):
+        (scripted / f).write_text((out / f).read_text())
+    atoms, _, _ = _scene_state()
+    every = meta["dump_every"]
+    frames = []
+    for k, step in enumerate(range(0, 401, every)):
+        a = [list(r) for r in atoms]
+        a[0][6] = 0.049 if k < 3 else (0.06 if k < 13 else 0.075)      # z of grain 1
+        frames.append(_frame(step, "atoms", meta["atom_columns"], a))
+    (scripted / "dump.atoms").write_text("".join(frames))
+    s = analyze_dir(scripted, tmp_path / "res")
+    assert s["residence"]["n_passes"] == 1 and s["residence"]["n_returned_below"] == 0
+    assert s["residence"]["mean_s"] == pytest.approx(10 * every * DT, rel=1e-9)
+    times = _rows(tmp_path / "res" / "residence_times.csv")
+    assert [float(r["residence_s"]) for r in times] == pytest.approx([10 * every * DT])
+
+
+def test_compare_with_errors_rows(run_dir, tmp_path):
+    """Side by side with errors: a folder against itself differs by 0 everywhere; z is the
+    difference over the combined sigma (0, or nan where both errors are 0)."""
+    out, _ = run_dir
+    analyze_dir(out, tmp_path / "a", contact_point="surface")
+    c = crosscheck.compare_with_errors(tmp_path / "a", tmp_path / "a")
+    names = [r["quantity"] for r in c["totals"]]
+    assert names[:6] == ["abrasion total", "abrasion pp", "abrasion pr", "abrasion ps", "shaft torque",
+                         "shaft power"]
+    assert all(r["rel_diff"] == 0.0 for r in c["totals"] if r["a"])
+    assert len(c["regions"]) == 4 * 24
+    assert {r["contact_type"] for r in c["regions"]} == {"pp", "pr", "ps"}
+    assert all(r["z"] == 0.0 or math.isnan(r["z"]) for r in c["totals"] + c["regions"])
