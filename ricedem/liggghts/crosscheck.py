@@ -231,3 +231,68 @@ def compare(dir_a, dir_b) -> dict:
     out["mean_speed_steady_m_s"] = (sa.get("mean_speed_steady_m_s"), sb.get("mean_speed_steady_m_s"))
     out["vn_mean_m_s"] = (sa.get("vn_mean_m_s"), sb.get("vn_mean_m_s"))
     return out
+
+
+def _z(a, ea, b, eb):
+    """(b - a) in units of the combined one-sigma error (nan when neither has an error)."""
+    s = math.hypot(ea or 0.0, eb or 0.0)
+    return (b - a) / s if s > 0 else float("nan")
+
+
+def compare_with_errors(dir_a, dir_b) -> dict:
+    """Two mill result folders side by side with their block-average errors.
+
+    Returns {"totals": [rows], "regions": [rows]}; a row holds the quantity, both values, both
+    one-sigma errors, the relative difference (b - a)/a and z = (b - a)/sqrt(ea^2 + eb^2).
+    Totals: abrasion (total, pp, pr, ps), shaft torque and power, porosity (mean of the regions),
+    mean residence and mass flow (no errors), steady-state speed. Regions: contact number, mean
+    normal force, sliding distance per step and abrasion per region and contact type.
+    """
+    import pandas as pd
+    a_dir, b_dir = Path(dir_a), Path(dir_b)
+    sa = json.loads((a_dir / "summary.json").read_text())
+    sb = json.loads((b_dir / "summary.json").read_text())
+
+    def row(name, a, ea, b, eb, unit=""):
+        rel = (b - a) / a if a else float("nan")
+        return {"quantity": name, "unit": unit, "a": a, "a_err": ea, "b": b, "b_err": eb,
+                "rel_diff": rel, "z": _z(a, ea, b, eb)}
+
+    def get(s, *keys):
+        for k in keys:
+            s = (s or {}).get(k) if isinstance(s, dict) else None
+        return s
+
+    totals = []
+    for k in ("total", "pp", "pr", "ps"):
+        totals.append(row(f"abrasion {k}", sa["abrasion_rate_g_s"][k], sa["abrasion_rate_err_g_s"][k],
+                          sb["abrasion_rate_g_s"][k], sb["abrasion_rate_err_g_s"][k], "g/s"))
+    if "shaft_torque_N_m" in sa and "shaft_torque_N_m" in sb:
+        totals.append(row("shaft torque", sa["shaft_torque_N_m"]["total"], sa["shaft_torque_err_N_m"]["total"],
+                          sb["shaft_torque_N_m"]["total"], sb["shaft_torque_err_N_m"]["total"], "N m"))
+        totals.append(row("shaft power", sa["shaft_power_W"]["total"], sa["shaft_power_err_W"]["total"],
+                          sb["shaft_power_W"]["total"], sb["shaft_power_err_W"]["total"], "W"))
+    pa, pb = np.asarray(sa.get("porosity", []), float), np.asarray(sb.get("porosity", []), float)
+    if len(pa) and len(pa) == len(pb):
+        ea = np.asarray(sa.get("porosity_err", np.zeros_like(pa)), float)
+        eb = np.asarray(sb.get("porosity_err", np.zeros_like(pb)), float)
+        totals.append(row("porosity (mean of regions)", float(pa.mean()), float(np.sqrt((ea ** 2).sum())) / len(ea),
+                          float(pb.mean()), float(np.sqrt((eb ** 2).sum())) / len(eb)))
+    for name, keys, unit in (("mean residence per pass", ("residence", "mean_s"), "s"),
+                             ("mass flow through the chamber", ("grain_wear_circulation", "mass_flow_g_s"), "g/s"),
+                             ("mean speed (steady)", ("mean_speed_steady_m_s",), "m/s"),
+                             ("steady state from", ("steady_state_s",), "s")):
+        x, y = get(sa, *keys), get(sb, *keys)
+        if x is not None and y is not None:
+            totals.append(row(name, float(x), None, float(y), None, unit))
+    ra, rb = pd.read_csv(a_dir / "regions.csv"), pd.read_csv(b_dir / "regions.csv")
+    ea, eb = pd.read_csv(a_dir / "regions_err.csv"), pd.read_csv(b_dir / "regions_err.csv")
+    regions = []
+    for col, unit in (("contact_number", ""), ("mean_normal_force_N", "N"),
+                      ("mean_sliding_distance_m", "m"), ("abrasion_rate_g_s", "g/s")):
+        for i in range(len(ra)):
+            r = row(col, float(ra[col].iloc[i]), float(ea[col + "_err"].iloc[i]),
+                    float(rb[col].iloc[i]), float(eb[col + "_err"].iloc[i]), unit)
+            r.update(region=int(ra.region.iloc[i]), contact_type=str(ra.contact_type.iloc[i]))
+            regions.append(r)
+    return {"totals": totals, "regions": regions}

@@ -1,0 +1,144 @@
+"""The whole vertical mill in LIGGGHTS-PUBLIC and in ricedem, on the same sphere charge (docs/liggghts.md).
+
+    .venv/bin/python benchmarks/bench_liggghts_mill.py [--rpm 1400] [--duration 3.0] [--np 2]
+        [--dump-every 100] [--threads 2] [--out /tmp/ricedem_liggghts_mill] [--reuse] [--json FILE]
+
+LIGGGHTS-PUBLIC has no clumps, so both engines run the built-in `vertical-mill` with its 5-sphere
+grain replaced by ONE sphere of the grain's volume (and mass): the same scene file, the same
+`fast-dt` preset (dt = 3e-5 s), a cold fill (6000 grains generated above the shaft, shaft start at
+0.6 s), contacts sampled every `--dump-every` steps in both (LIGGGHTS dumps on those steps). The
+insertion draws different random positions in the two engines, so only time averages can agree.
+
+Stages (each skipped with --reuse when its output exists): export the deck, run LIGGGHTS under
+mpirun (--np ranks), `ricedem analyze liggghts`, run ricedem (--threads Numba threads), compare.
+The two runs go one after the other: two simulations on two cores slow each other down.
+Prints the totals (abrasion, torque, power, porosity, residence, flow) and a per-region summary
+with block-average errors and z = difference / combined sigma; writes OUT/liggghts_mill.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from machine import cpu_name
+
+from ricedem.engine.bodies import scene_template
+from ricedem.liggghts import analyze_dir, export_scene, find_liggghts
+from ricedem.liggghts.crosscheck import compare_with_errors
+from ricedem.run import simulate_scene
+from ricedem.scene import load_scene
+
+
+def sphere_overrides(duration: float, dump_every: int) -> dict:
+    """--set overrides that turn the built-in mill's grain into one sphere of the grain's volume."""
+    base = load_scene("vertical-mill")
+    tpl = scene_template(base.data["templates"][0])
+    radius = (3.0 * tpl.volume / (4.0 * math.pi)) ** (1.0 / 3.0)
+    return {"templates.0": f'{{name = "rice", type = "sphere", radius = {radius!r}}}',
+            "observers.0.sample_every": str(int(dump_every)),
+            "simulation.duration": repr(float(duration))}, radius
+
+
+def run_liggghts(work: Path, nproc: int, binary: str) -> float:
+    cmd = [binary, "-in", "in.ricemill", "-log", "log.liggghts", "-echo", "none"]
+    if nproc > 1:
+        cmd = ["mpirun", "--allow-run-as-root", "-np", str(nproc)] + cmd
+    t0 = time.perf_counter()
+    with open(work / "out.liggghts", "w") as fh:
+        r = subprocess.run(cmd, cwd=work, stdout=fh, stderr=subprocess.STDOUT,
+                           env=dict(os.environ, OMP_NUM_THREADS="1"))
+    if r.returncode != 0:
+        tail = (work / "out.liggghts").read_text(errors="replace").strip().splitlines()[-5:]
+        raise RuntimeError(f"LIGGGHTS failed (exit {r.returncode}) in {work}: " + " | ".join(tail))
+    return time.perf_counter() - t0
+
+
+def liggghts_finished(work: Path) -> bool:
+    """True when the deck in `work` ran to its end: one 'Loop time' line in log.liggghts per
+    `run` command of in.ricemill."""
+    deck, log = work / "in.ricemill", work / "log.liggghts"
+    if not (deck.exists() and log.exists()):
+        return False
+    runs = sum(1 for line in deck.read_text().splitlines() if line.split()[:1] == ["run"])
+    return runs > 0 and log.read_text(errors="replace").count("Loop time of") == runs
+
+
+def _fmt(x):
+    return "" if x is None else f"{x:.4g}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rpm", type=float, default=1400.0)
+    ap.add_argument("--duration", type=float, default=3.0, help="simulated s, fill (0.6 s) included")
+    ap.add_argument("--np", type=int, default=2, help="LIGGGHTS MPI ranks")
+    ap.add_argument("--threads", type=int, default=None, help="ricedem Numba threads")
+    ap.add_argument("--dump-every", type=int, default=100, help="steps between samples in both engines")
+    ap.add_argument("--out", default="/tmp/ricedem_liggghts_mill")
+    ap.add_argument("--reuse", action="store_true", help="keep finished stages found in --out")
+    ap.add_argument("--json", default=None, help="also write the result here")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    lig, rd = out / "liggghts", out / "ricedem"
+    overrides, radius = sphere_overrides(a.duration, a.dump_every)
+    res = {"machine": platform.platform(), "cpu": cpu_name(), "rpm": a.rpm, "duration_s": a.duration,
+           "dump_every": a.dump_every, "sphere_radius_m": radius, "liggghts_np": a.np, "overrides": overrides}
+
+    if not (a.reuse and liggghts_finished(lig)):
+        binary = find_liggghts()
+        if binary is None:
+            print("LIGGGHTS not found on PATH: apt-get install -y liggghts", file=sys.stderr)
+            return 2
+        export_scene(load_scene("vertical-mill", overrides=overrides, fidelity="fast-dt"), lig, rpm=a.rpm)
+        print(f"LIGGGHTS: {lig} on {a.np} ranks ...", flush=True)
+        res["liggghts_elapsed_s"] = run_liggghts(lig, a.np, binary)
+    if not (a.reuse and (out / "liggghts_results" / "summary.json").exists()):
+        t0 = time.perf_counter()
+        analyze_dir(lig, out / "liggghts_results")
+        res["analyze_s"] = time.perf_counter() - t0
+    if not (a.reuse and (rd / "summary.json").exists()):
+        print(f"ricedem: {rd} ...", flush=True)
+        t0 = time.perf_counter()
+        simulate_scene(load_scene("vertical-mill", overrides=overrides, fidelity="fast-dt"), rd,
+                       rpm=a.rpm, progress=True, threads=a.threads)
+        res["ricedem_elapsed_s"] = time.perf_counter() - t0
+    srd = json.loads((rd / "summary.json").read_text())
+    slg = json.loads((out / "liggghts_results" / "summary.json").read_text())
+    res["ricedem_wall_s"], res["liggghts_loop_s"] = srd["wall_s"], slg["wall_s"]
+    res["ricedem_threads"] = srd.get("threads")
+    cmp_ = compare_with_errors(rd, out / "liggghts_results")
+    res["compare"] = cmp_
+
+    print(f"vertical mill, 6000 equal-volume spheres (R = {radius * 1e3:.3f} mm), {a.rpm:g} rpm, "
+          f"{a.duration:g} s, sample every {a.dump_every} steps; CPU {res['cpu']}")
+    print(f"{'quantity':<32}{'ricedem':>11}{'+-':>10}{'LIGGGHTS':>11}{'+-':>10}{'diff %':>8}{'z':>6}")
+    for r in cmp_["totals"]:
+        print(f"{r['quantity']:<32}{_fmt(r['a']):>11}{_fmt(r['a_err']):>10}{_fmt(r['b']):>11}"
+              f"{_fmt(r['b_err']):>10}{100 * r['rel_diff']:>8.1f}{r['z']:>6.1f}")
+    print("\nper region (8 regions each): regions with |z| < 2, median diff %, median |z|")
+    import numpy as np
+    for q in ("contact_number", "mean_normal_force_N", "mean_sliding_distance_m", "abrasion_rate_g_s"):
+        for ct in ("pp", "pr", "ps"):
+            rows = [r for r in cmp_["regions"] if r["quantity"] == q and r["contact_type"] == ct]
+            z = np.array([r["z"] for r in rows], float)
+            d = np.array([r["rel_diff"] for r in rows], float)
+            print(f"  {q:<26}{ct:>4}  {int(np.sum(np.abs(z) < 2)):>2}/{len(rows)}  "
+                  f"{100 * np.nanmedian(d):>7.1f} %  {np.nanmedian(np.abs(z)):>5.1f}")
+    print(f"\nwall: ricedem {srd['wall_s']:.0f} s ({srd.get('threads')} threads), "
+          f"LIGGGHTS loop {slg['wall_s']:.0f} s ({a.np} ranks)")
+    text = json.dumps(res, indent=2, default=float)
+    (out / "liggghts_mill.json").write_text(text)
+    if a.json:
+        Path(a.json).write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
