@@ -77,6 +77,20 @@ def _objects(mask: np.ndarray, n: int, lab: np.ndarray, stats: np.ndarray, mpp: 
     return [int(i) for i in big[~edge]], [int(i) for i in big[edge]]
 
 
+def _components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """The 8-connected components of a photo's mask: (count, labels, stats).
+
+    16-bit labels when they suffice (half the memory to write: a large photo
+    labels in half the time), 32-bit ones when OpenCV says they overflow; the
+    labels are the same either way.
+    """
+    try:
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8, ltype=cv2.CV_16U)
+    except cv2.error:   # more than 65535 components
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    return n, lab, stats
+
+
 def _one_part(m: np.ndarray) -> bool:
     """Whether a mask is one connected part (others, if any, under a tenth of the largest)."""
     n, _, st, _ = cv2.connectedComponentsWithStats(m.view(np.uint8), connectivity=8)
@@ -163,7 +177,7 @@ def analyze(rgb: np.ndarray, opts: MeasureOptions | None = None) -> ImageAnalysi
         cv2.fillPoly(rm, [q - (x0, y0)], 1)
         rm = cv2.dilate(rm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
         mask[y0:y1, x0:x1] &= rm == 0
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    n, lab, stats = _components(mask)
     px2 = mpp * mpp
     res = ImageAnalysis(ref, [], [], threshold=thr)
     inside, edge = _objects(mask, n, lab, stats, mpp, so, res)

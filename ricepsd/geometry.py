@@ -11,6 +11,11 @@ import math
 import numpy as np
 
 
+def _next(a: np.ndarray) -> np.ndarray:
+    """Each vertex's successor: ``np.roll(a, -1, axis=0)``, without roll's overhead."""
+    return np.concatenate((a[1:], a[:1]))
+
+
 def polygon_moments(xy: np.ndarray) -> tuple[float, float, float, float, float, float]:
     """Area, centroid and central second moments (per unit area) of a simple polygon.
 
@@ -27,8 +32,8 @@ def polygon_moments(xy: np.ndarray) -> tuple[float, float, float, float, float, 
     o = p.mean(axis=0)
     x = p[:, 0] - o[0]
     y = p[:, 1] - o[1]
-    x1 = np.roll(x, -1)
-    y1 = np.roll(y, -1)
+    x1 = _next(x)
+    y1 = _next(y)
     c = x * y1 - x1 * y
     a2 = c.sum()
     if a2 == 0:
@@ -98,7 +103,7 @@ def convex_hull(xy: np.ndarray) -> np.ndarray:
 def polygon_area(xy: np.ndarray) -> float:
     p = np.asarray(xy, dtype=float)
     x, y = p[:, 0], p[:, 1]
-    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return 0.5 * abs(np.dot(x, _next(y)) - np.dot(y, _next(x)))
 
 
 def _calipers(h: np.ndarray) -> tuple[float, float, int, int]:
@@ -113,7 +118,7 @@ def _calipers(h: np.ndarray) -> tuple[float, float, int, int]:
     dy = y[None, :] - y[:, None]
     d = dx * dx + dy * dy
     bi, bj = divmod(int(np.argmax(d)), h.shape[0])   # symmetric: the first maximum has i < j
-    e = np.roll(h, -1, axis=0) - h
+    e = _next(h) - h
     le = np.sqrt(e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1])
     ok = le != 0.0
     if not ok.any():
@@ -129,7 +134,12 @@ def feret(xy: np.ndarray) -> tuple[float, float, float]:
     Exhaustive over the convex hull's vertices (a kernel outline's hull has a
     few hundred vertices at most).
     """
-    h = convex_hull(xy)
+    return hull_feret(convex_hull(xy))
+
+
+def hull_feret(h: np.ndarray) -> tuple[float, float, float]:
+    """:func:`feret` of the vertices ``h`` of a convex hull (:func:`convex_hull`), for a
+    caller that needs the hull too."""
     if h.shape[0] < 2:
         return 0.0, 0.0, 0.0
     if h.shape[0] < 3:

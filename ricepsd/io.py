@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import json
+import math
 import os
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +12,10 @@ import numpy as np
 from ricemill.jsonutil import json_default
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+# PNG chunks that can make Pillow's picture more than the stored pixels: EXIF or XMP
+# (an orientation to apply, also as text) and transparency
+_PNG_PILLOW_CHUNKS = {b"eXIf", b"iTXt", b"tEXt", b"zTXt", b"tRNS"}
 
 
 class ImageReadError(Exception):
@@ -51,6 +57,50 @@ def collect_images(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
     return unique, problems
 
 
+def _plain_rgb_png(data: bytes) -> bool:
+    """Whether ``data`` is an 8-bit RGB PNG whose picture is its pixels as stored (none of
+    ``_PNG_PILLOW_CHUNKS``).  The chunks are walked up to IEND: a truncated file is not plain."""
+    if data[:8] != _PNG_SIGNATURE or data[12:16] != b"IHDR" or data[24:26] != b"\x08\x02":
+        return False
+    i = 8
+    while i + 8 <= len(data):
+        n, kind = struct.unpack_from(">I4s", data, i)
+        if kind in _PNG_PILLOW_CHUNKS:
+            return False
+        if kind == b"IEND":
+            return True
+        i += 12 + n   # length, type, data, CRC
+    return False
+
+
+def _read_plain_png(p: Path, max_pixels: float) -> np.ndarray | None:
+    """A plain 8-bit RGB PNG (:func:`_plain_rgb_png`) of at most ``max_pixels`` decoded by
+    OpenCV, else None.
+
+    PNG is lossless, so these are the very pixels Pillow gives, but OpenCV decodes straight
+    into the array, where Pillow copies its pixels twice to hand them over.  Anything else
+    (larger pictures too: Pillow's decompression-bomb check) and any failure is left to Pillow.
+    """
+    try:
+        with open(p, "rb") as f:
+            if f.read(8) != _PNG_SIGNATURE:
+                return None
+            f.seek(0)
+            data = f.read()
+    except OSError:
+        return None
+    if not _plain_rgb_png(data) or math.prod(struct.unpack_from(">II", data, 16)) > max_pixels:
+        return None
+    import cv2
+
+    buf = np.frombuffer(data, np.uint8)
+    rgb = getattr(cv2, "IMREAD_COLOR_RGB", None)   # OpenCV >= 4.11
+    if rgb is not None:
+        return cv2.imdecode(buf, rgb | cv2.IMREAD_IGNORE_ORIENTATION)
+    bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+    return None if bgr is None else cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
 def read_image(path) -> np.ndarray:
     """Read a photo as an RGB array (EXIF orientation applied).
 
@@ -65,6 +115,9 @@ def read_image(path) -> np.ndarray:
         raise ImageReadError("cannot read file (permission denied)" if p.exists() else "no such file")
     if p.stat().st_size == 0:
         raise ImageReadError("empty file (0 bytes)")
+    arr = _read_plain_png(p, Image.MAX_IMAGE_PIXELS or math.inf)
+    if arr is not None:
+        return _checked(arr)
     try:
         with Image.open(p) as im:
             im.load()
@@ -88,6 +141,11 @@ def read_image(path) -> np.ndarray:
         raise ImageReadError(f"cannot decode image: {msg}") from None
     except Exception as exc:  # decoders raise assorted errors on damaged data
         raise ImageReadError(f"cannot decode image: {type(exc).__name__}: {exc}") from None
+    return _checked(arr)
+
+
+def _checked(arr: np.ndarray) -> np.ndarray:
+    """The decoded photo, unless it is too small to measure."""
     if arr.ndim != 3 or arr.shape[0] < 8 or arr.shape[1] < 8:
         raise ImageReadError(f"image too small ({arr.shape[1]}x{arr.shape[0]} px)")
     return arr

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from skimage.measure import find_contours
 
-from .geometry import convex_hull, ellipse_imagej, feret, mask_outline, polygon_area, polygon_moments
+from .geometry import convex_hull, ellipse_imagej, hull_feret, mask_outline, polygon_area, polygon_moments
 
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
@@ -45,7 +45,12 @@ def _dilate(m: np.ndarray, r: int) -> np.ndarray:
     if r <= 0:
         return m
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    return cv2.dilate(m.view(np.uint8), k).astype(bool)
+    return cv2.dilate(m.view(np.uint8), k).view(bool)   # a fresh 0/1 array: viewed, not copied
+
+
+def _framed(m: np.ndarray) -> np.ndarray:
+    """A boolean mask as 0/1 bytes in a frame of 0s one pixel wide (np.pad(m, 1), with less overhead)."""
+    return cv2.copyMakeBorder(m.view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
 
 
 def _from_polygon(poly: np.ndarray, area_override: float | None = None) -> Outline:
@@ -53,8 +58,8 @@ def _from_polygon(poly: np.ndarray, area_override: float | None = None) -> Outli
     if area_override is not None:
         area = area_override
     major, minor, ang = ellipse_imagej(area, mu20, mu02, mu11)
-    fmax, fmin, _ = feret(poly)
     hull = convex_hull(poly)
+    fmax, fmin, _ = hull_feret(hull)
     ha = polygon_area(hull) if hull.shape[0] >= 3 else 0.0
     sol = area / ha if ha > 0 else 1.0
     return Outline(cx, cy, area, major, minor, ang, fmax, fmin, min(sol, 1.0), poly)
@@ -77,8 +82,8 @@ def measure_pixels(own: np.ndarray, x0: int, y0: int) -> Outline:
     corners = np.concatenate([
         np.stack([ec, er], 1), np.stack([ec + 1, er], 1),
         np.stack([ec, er + 1], 1), np.stack([ec + 1, er + 1], 1)]).astype(float)
-    fmax, fmin, _ = feret(corners)
     hull = convex_hull(corners)
+    fmax, fmin, _ = hull_feret(hull)
     ha = polygon_area(hull) if hull.shape[0] >= 3 else 0.0
     sol = n / ha if ha > 0 else 1.0
     outline = mask_outline(own) + (x0, y0)   # the traced pixel outline: its area is n
@@ -112,23 +117,23 @@ def _edge_bands(gray, own, others, bg_fallback, ring=(2, 5), inner_px=1.5):
     near = _dilate(own, ring[0])
     far = _dilate(own, ring[1])
     ring_m = far & ~near & ~_dilate(others, 1)
-    b = float(np.median(gray[ring_m])) if ring_m.sum() >= 8 else float(bg_fallback)
-    dist = cv2.distanceTransform(np.pad(own, 1).view(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    b = float(np.median(gray[ring_m])) if np.count_nonzero(ring_m) >= 8 else float(bg_fallback)
+    dist = cv2.distanceTransform(_framed(own), cv2.DIST_L2, 5)[1:-1, 1:-1]
 
     def band_level(start):
         band = _band(dist, start)
-        if band.sum() < 4:
+        if np.count_nonzero(band) < 4:
             band = dist >= max(dist.max() * 0.5, 0.5)
         return float(np.median(gray[band]))
 
     start = inner_px
     k = band_level(inner_px)
     if k > b:
-        g = gray.astype(np.float32)
+        g = np.asarray(gray, np.float32)
         gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3) / 8.0
         gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3) / 8.0
         zone = (dist > 0) & (dist < 3) & ~_dilate(others, 2)
-        if zone.sum() >= 8:
+        if np.count_nonzero(zone) >= 8:
             gmax = float(np.percentile(np.hypot(gx[zone], gy[zone]), 90))
             sigma = (k - b) / (gmax * math.sqrt(2 * math.pi)) if gmax > 0 else 0.0
             s_blur = BLUR_FACTOR * sigma
@@ -151,12 +156,16 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
     bands, or too small for the band, get the plain half level (b + k) / 2; a photo blurred by
     more than about a pixel (band start beyond RIM_MAX_START) keeps the band's local level
     without the rim's extrapolation.
-    """
-    g = gray.astype(np.float32)
 
-    def along(band):
+    ``k`` is edge_levels' object level, the median grey of the band at ``start`` (which fills
+    the pixels far from that band: not computed twice).
+    """
+    g = np.asarray(gray, np.float32)
+
+    def along(band, fill=None):
         # normalised convolution: the band's mean grey near every pixel (sigma 2.5 px reaches
-        # from the outline to the deepest band); None when the band is too small to read
+        # from the outline to the deepest band), its median grey far from it; None when the
+        # band is too small to read
         if np.count_nonzero(band) < 4:
             return None
         w = band.astype(np.float32)
@@ -164,10 +173,11 @@ def level_field(gray: np.ndarray, dist: np.ndarray, start: float, b: float, k: f
         out = cv2.GaussianBlur(g * w, (0, 0), 2.5) / np.maximum(den, 1e-6)
         low = den <= 1e-3
         if low.any():
-            out[low] = float(np.median(g[band]))
+            out[low] = float(np.median(g[band])) if fill is None else fill
         return out
 
-    k1 = along(_band(dist, start))
+    # k is the median of gray (the same values as g only when gray is float32 already)
+    k1 = along(_band(dist, start), k if gray.dtype == np.float32 else None)
     if k1 is None:
         return np.full(gray.shape, 0.5 * (b + k), np.float32)
     s1 = start + RIM_OFFSET
@@ -208,13 +218,16 @@ def measure_subpixel(gray: np.ndarray, own: np.ndarray, others: np.ndarray, x0: 
         return None
     allowed = _dilate(own, grow) & ~others
     level = level_field(gray, dist, start, b, k)
-    work = np.where(allowed, gray, b).astype(np.float64) - level
-    work = np.pad(work, 1, mode="constant", constant_values=-0.5 * (k - b))
+    # gray - level in float64, in a frame of 1 px below the level: every outline is closed
+    h, w = gray.shape
+    work = np.full((h + 2, w + 2), -0.5 * (k - b))
+    np.subtract(np.where(allowed, gray, b), level, out=work[1:-1, 1:-1], dtype=np.float64)
     contours = find_contours(work, 0.0)
     best = None
     best_area = 0.0
     for c in contours:
-        if c.shape[0] < 4 or not np.allclose(c[0], c[-1]):
+        # find_contours closes a contour with its first point (the same values)
+        if c.shape[0] < 4 or not np.array_equal(c[0], c[-1]):
             continue
         a = polygon_area(c)
         if a > best_area:

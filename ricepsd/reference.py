@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from .measure import measure_subpixel
+from .segment import median
 
 
 PICKS = ("largest", "smallest", "left", "right", "top", "bottom")
@@ -224,7 +225,7 @@ def _measure_candidate(gray: np.ndarray, f: float, box, shape: str) -> Candidate
     own = lab == i
     own = _fill_holes(own)
     others = (lab > 0) & ~own
-    o = measure_subpixel(crop, own, others, X0, Y0, bg_fallback=float(np.median(crop[~own])),
+    o = measure_subpixel(crop, own, others, X0, Y0, bg_fallback=float(median(crop[~own])),
                          grow=3)
     if o is None:
         raise ReferenceError(f"reference {shape} has no clear edge (too blurred or too dark)")

@@ -137,6 +137,29 @@ def _nearest_full(bad: np.ndarray) -> np.ndarray:
     return out
 
 
+def median(a: np.ndarray):
+    """``np.median(a)``, the very same value, for a large array without partitioning all of it.
+
+    The middle order statistics lie between two quantiles of a subsample; those
+    few values are counted (the bracket is checked, and that nothing is NaN),
+    and ``np.median`` of the one or two middle values is then the median of the
+    whole.  Anything unexpected falls back to ``np.median``.
+    """
+    v = np.asarray(a).ravel()
+    n = v.size
+    if n < 100_000 or v.dtype.kind != "f":
+        return np.median(v)
+    sub = np.sort(v[:: n // 10_000])
+    lo, hi = sub[int(0.45 * sub.size)], sub[int(0.55 * sub.size)]
+    below, above = np.count_nonzero(v < lo), np.count_nonzero(v > hi)
+    inside = v[(v >= lo) & (v <= hi)]
+    ks = [n // 2 - 1, n // 2] if n % 2 == 0 else [n // 2]
+    if below + inside.size + above != n or not below <= ks[0] <= ks[-1] < below + inside.size:
+        return np.median(v)
+    ks = [k - below for k in ks]
+    return np.median(np.partition(inside, ks)[ks])
+
+
 def foreground(gray: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Object mask from the background-flattened image.
 
@@ -149,11 +172,11 @@ def foreground(gray: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, float, flo
     top = gray - bg
     step = max(1, int(math.sqrt(top.size / 2e6)))
     sample = top[::step, ::step]
-    noise = float(1.4826 * np.median(np.abs(sample - np.median(sample))))
+    noise = float(1.4826 * median(np.abs(sample - median(sample))))
     t8 = np.clip(sample, 0, 255).astype(np.uint8)
     otsu, _ = cv2.threshold(t8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     above = sample[sample > otsu]
-    contrast = float(np.median(above)) if above.size else float(otsu)
+    contrast = float(median(above)) if above.size else float(otsu)
     thr = max(0.25 * contrast, 6.0 * noise, 4.0)
     return top > thr, thr, noise
 
@@ -161,7 +184,7 @@ def foreground(gray: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, float, flo
 def fill_holes(m: np.ndarray) -> np.ndarray:
     """The mask with its holes filled: background not 4-connected to the border
     (``scipy.ndimage.binary_fill_holes``, by one flood fill)."""
-    out = np.pad(m.astype(np.uint8), 1)
+    out = cv2.copyMakeBorder(m.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)  # np.pad(m, 1)
     cv2.floodFill(out, None, (0, 0), 2, flags=4)
     return (out != 2)[1:-1, 1:-1]
 
@@ -186,7 +209,8 @@ def detach_threads(own: np.ndarray, width_px: float, min_piece_px: float
     d = 2 * int(round(0.5 * width_px)) + 1
     disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
     m8 = own.view(np.uint8)
-    opened = cv2.morphologyEx(np.pad(m8, d), cv2.MORPH_OPEN, disc)[d:-d, d:-d]
+    framed = cv2.copyMakeBorder(m8, d, d, d, d, cv2.BORDER_CONSTANT, value=0)   # np.pad(m8, d)
+    opened = cv2.morphologyEx(framed, cv2.MORPH_OPEN, disc)[d:-d, d:-d]
     rest = m8 & ~opened
     n, lab, st, _ = cv2.connectedComponentsWithStats(rest, connectivity=8)
     big = np.nonzero(st[1:, cv2.CC_STAT_AREA] >= 2 * d)[0] + 1
