@@ -163,21 +163,6 @@ def wall_contacts(arr, omega, mesh_order, radius=None, contact_point="ricedem"):
             "point": c, "fn": fn, "vt": vt, "vn": np.abs(vn_s), "force": F, "normal": n}
 
 
-def _driven(walls):
-    """({part: [scene wall indices]}, (point, unit axis)) of the driven rotating walls, as the mill
-    observer's torque uses them; ({}, None) when no wall is driven."""
-    parts: dict = {}
-    axis = None
-    for w in walls:
-        m = w.get("motion") or {}
-        if m.get("type") == "rotate" and m.get("driven"):
-            parts.setdefault(w["part"], []).append(int(w["index"]))
-            if axis is None:
-                ax = np.asarray(m.get("axis", [0.0, 0.0, 1.0]), np.float64)
-                axis = (np.asarray(m.get("point", [0.0, 0.0, 0.0]), np.float64), ax / np.linalg.norm(ax))
-    return parts, axis
-
-
 def _cat(a, b):
     return {k: np.concatenate([a[k], b[k]]) for k in a}
 
@@ -212,9 +197,8 @@ def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
     (default: the run folder). Returns the summary dict (also written as summary.json)."""
     from ricedem.mill.dimensions import MillDimensions
     from ricedem.mill.output import mill_summary, write_all, write_residence
-    from ricedem.mill.results import derived_results
+    from ricedem.mill.results import derived_results, screen_map, torque_walls
     from ricedem.stats import ContactStatistics, Regions, detect_steady_state
-    from ricedem.stats.pressure import ScreenMap
 
     run_dir = Path(run_dir)
     out = Path(out_dir) if out_dir is not None else run_dir
@@ -237,16 +221,14 @@ def analyze_dir(run_dir, out_dir=None, contact_point: str = "ricedem") -> dict:
     dt = float(meta["dt"])
     n_grains = int(meta["n_particles"])
     parts = [w["part"] for w in meta["walls"]]
-    dims = MillDimensions(**st["mill_dimensions"])
-    torque_parts, torque_axis = _driven(meta["walls"])
-    screen_map = (ScreenMap(dims.screen_sides, dims.screen_apothem, dims.screen_rotation, dims.rib_z0,
-                            dims.screen_top, int(p["screen_strips_per_face"]), int(p["screen_bands"]))
-                  if p.get("screen_map") else None)
+    torque_parts, torque_axis = torque_walls({"walls": meta["walls"]},
+                                             [(w["name"], w["part"], w["index"]) for w in meta["walls"]])
     stats = ContactStatistics(regions, parts, n_grains, dt, region_volume=st["region_volume_m3"],
                               particle_volume=meta["grain_volume_m3"], k=float(p["archard_k"]),
                               h=float(p["hardness"]), rho=float(meta["grain_density_kg_m3"]),
                               pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]),
-                              torque_parts=torque_parts, torque_axis=torque_axis, screen_map=screen_map)
+                              torque_parts=torque_parts, torque_axis=torque_axis,
+                              screen_map=screen_map(MillDimensions(**st["mill_dimensions"]), p))
     stats.pdf.threshold = float(p["breakage_speed"])
     # a wall contact is binned half a grain radius (the export's median) back into its grain, as
     # the mill observer bins its own with half the smallest sphere radius (ricedem.mill.observe):

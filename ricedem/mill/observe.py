@@ -30,13 +30,12 @@ import numpy as np
 
 from ricedem.scene import driven_walls
 from ricedem.stats import ContactStatistics, Regions, detect_steady_state, wall_types
-from ricedem.stats.pressure import ScreenMap
 from ricedem.stats.profile import slot_layout, slot_work
 
 from .dimensions import MillDimensions
 from . import state as state_file
 from .output import mill_summary, write_all, write_residence
-from .results import derived_results
+from .results import derived_results, screen_map, torque_walls
 
 BUILDER = "ricedem.mill.geometry:build_part"
 STATE_FILE = state_file.STATE_FILE
@@ -167,15 +166,14 @@ class MillObserver:
         self.wall_type = wall_types(parts)
         self.profile_exact: list = []           # (t, (slots, 4) cumulative J) at the timeseries times
         self._slots_step, self._slots_all = None, None   # slot of every sphere, for one step
+        tparts, taxis = torque_walls(scene_data, [(w.name, w.part, w.index) for w in sim.walls])
         self.stats = ContactStatistics(
             self.regions, parts, n_bodies, sim.dt, region_volume=vols,
             particle_volume=self.particle_volume, k=float(p["archard_k"]), h=float(p["hardness"]),
             rho=self._grain_density(sim, scene_data), pdf_v_max=float(p["pdf_v_max"]), pdf_bins=int(p["pdf_bins"]),
             n_slots=self.layout.n if self.layout is not None else 0,
-            torque_parts=self._driven_parts(sim, scene_data), torque_axis=self._shaft_axis(scene_data),
-            screen_map=(ScreenMap(d.screen_sides, d.screen_apothem, d.screen_rotation, d.rib_z0, d.screen_top,
-                                  int(p["screen_strips_per_face"]), int(p["screen_bands"]))
-                        if p["screen_map"] else None), breakage_speed=float(p["breakage_speed"]))
+            torque_parts=tparts, torque_axis=taxis, screen_map=screen_map(d, p),
+            breakage_speed=float(p["breakage_speed"]))
         self.grain_mass = self.particle_volume * self.stats.rho
         rmin = getattr(sim, "rmin", None)
         if rmin:
@@ -189,26 +187,6 @@ class MillObserver:
         self.ck_steps = int(round(ck / sim.dt)) if ck > 0 else 0
 
     # ----------------------------------------------------------- helpers
-    @staticmethod
-    def _driven_parts(sim, scene_data) -> dict:
-        """{part: [wall indices]} of the driven rotating walls (shaft, screw, ribs)."""
-        names = {w.get("name") for w in driven_walls(scene_data)}
-        out: dict = {}
-        for w in sim.walls:
-            if w.name in names:
-                out.setdefault(w.part, []).append(w.index)
-        return out
-
-    @staticmethod
-    def _shaft_axis(scene_data):
-        """(point, unit direction) of the driven walls' rotation axis, or None."""
-        walls = driven_walls(scene_data)
-        if not walls:
-            return None
-        m = walls[0]["motion"]
-        ax = np.asarray(m.get("axis", [0.0, 0.0, 1.0]), np.float64)
-        return np.asarray(m.get("point", [0.0, 0.0, 0.0]), np.float64), ax / np.linalg.norm(ax)
-
     def _region_volumes(self) -> np.ndarray:
         d = self.dims
         if abs(self.regions.dz - d.region_height) < 1e-12 and self.regions.n == d.n_regions:

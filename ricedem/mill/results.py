@@ -12,7 +12,35 @@ import warnings
 
 import numpy as np
 
+from ricedem.scene import driven_walls
 from ricedem.stats import circulation
+from ricedem.stats.pressure import ScreenMap
+
+
+def torque_walls(scene_data: dict, walls) -> tuple[dict, tuple | None]:
+    """({part: [wall indices]}, (point, unit axis)) of the driven rotating walls (shaft, screw,
+    ribs: ``ricedem.scene.driven_walls``), for ContactStatistics' torque; ({}, None) when no wall
+    rotates. ``walls``: (name, part, index) of every wall of the run, as the contacts number them."""
+    driven = driven_walls(scene_data)
+    names = {w.get("name") for w in driven}
+    parts: dict = {}
+    for name, part, index in walls:
+        if name in names:
+            parts.setdefault(part, []).append(int(index))
+    if not driven:
+        return parts, None
+    m = driven[0]["motion"]
+    ax = np.asarray(m.get("axis", [0.0, 0.0, 1.0]), np.float64)
+    return parts, (np.asarray(m.get("point", [0.0, 0.0, 0.0]), np.float64), ax / np.linalg.norm(ax))
+
+
+def screen_map(dims, params: dict):
+    """The screen pressure map's bins for the mill `dims` (MillDimensions) and the observer's
+    `params`, or None when ``params["screen_map"]`` is off."""
+    if not params.get("screen_map"):
+        return None
+    return ScreenMap(dims.screen_sides, dims.screen_apothem, dims.screen_rotation, dims.rib_z0,
+                     dims.screen_top, int(params["screen_strips_per_face"]), int(params["screen_bands"]))
 
 
 def circulation_spread(res: dict, grain_mass_kg: float):

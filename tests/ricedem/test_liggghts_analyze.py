@@ -258,3 +258,20 @@ def test_compare_with_errors_rows(run_dir, tmp_path):
     assert len(c["regions"]) == 4 * 24
     assert {r["contact_type"] for r in c["regions"]} == {"pp", "pr", "ps"}
     assert all(r["z"] == 0.0 or math.isnan(r["z"]) for r in c["totals"] + c["regions"])
+
+
+def test_torque_walls_follow_the_scene_rule_without_driven_flags(run_dir, tmp_path):
+    """With no wall marked `driven`, every rotating wall drives the shaft (ricedem.scene.driven_walls),
+    in the analysis as in the mill observer: the rib contact's torque is still there."""
+    out, _ = run_dir
+    plain = tmp_path / "lig"
+    plain.mkdir()
+    for f in ("dump.atoms", "dump.pair", "dump.wall", "log.liggghts"):
+        (plain / f).write_text((out / f).read_text())
+    meta = json.loads((out / "ricemill_export.json").read_text())
+    for w in meta["walls"]:
+        if w.get("motion"):
+            w["motion"].pop("driven", None)
+    (plain / "ricemill_export.json").write_text(json.dumps(meta))
+    s = analyze_dir(plain, tmp_path / "res", contact_point="surface")
+    assert s["shaft_torque_N_m"]["ribs"] == pytest.approx(-0.0125 * 0.05, rel=1e-9)
