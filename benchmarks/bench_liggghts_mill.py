@@ -20,9 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -31,33 +29,20 @@ from machine import cpu_name
 
 from ricedem.engine.bodies import scene_template
 from ricedem.liggghts import analyze_dir, export_scene, find_liggghts
-from ricedem.liggghts.crosscheck import compare_with_errors
+from ricedem.liggghts.crosscheck import compare_with_errors, run_deck
 from ricedem.run import simulate_scene
 from ricedem.scene import load_scene
 
 
-def sphere_overrides(duration: float, dump_every: int) -> dict:
-    """--set overrides that turn the built-in mill's grain into one sphere of the grain's volume."""
+def sphere_overrides(duration: float, dump_every: int) -> tuple[dict, float]:
+    """(--set overrides that turn the built-in mill's grain into one sphere of the grain's volume,
+    that sphere's radius in m)."""
     base = load_scene("vertical-mill")
     tpl = scene_template(base.data["templates"][0])
     radius = (3.0 * tpl.volume / (4.0 * math.pi)) ** (1.0 / 3.0)
     return {"templates.0": f'{{name = "rice", type = "sphere", radius = {radius!r}}}',
             "observers.0.sample_every": str(int(dump_every)),
             "simulation.duration": repr(float(duration))}, radius
-
-
-def run_liggghts(work: Path, nproc: int, binary: str) -> float:
-    cmd = [binary, "-in", "in.ricemill", "-log", "log.liggghts", "-echo", "none"]
-    if nproc > 1:
-        cmd = ["mpirun", "--allow-run-as-root", "-np", str(nproc)] + cmd
-    t0 = time.perf_counter()
-    with open(work / "out.liggghts", "w") as fh:
-        r = subprocess.run(cmd, cwd=work, stdout=fh, stderr=subprocess.STDOUT,
-                           env=dict(os.environ, OMP_NUM_THREADS="1"))
-    if r.returncode != 0:
-        tail = (work / "out.liggghts").read_text(errors="replace").strip().splitlines()[-5:]
-        raise RuntimeError(f"LIGGGHTS failed (exit {r.returncode}) in {work}: " + " | ".join(tail))
-    return time.perf_counter() - t0
 
 
 def liggghts_finished(work: Path) -> bool:
@@ -98,7 +83,7 @@ def main(argv=None):
             return 2
         export_scene(load_scene("vertical-mill", overrides=overrides, fidelity="fast-dt"), lig, rpm=a.rpm)
         print(f"LIGGGHTS: {lig} on {a.np} ranks ...", flush=True)
-        res["liggghts_elapsed_s"] = run_liggghts(lig, a.np, binary)
+        res["liggghts_elapsed_s"] = run_deck(lig, a.np, binary)
     if not (a.reuse and (out / "liggghts_results" / "summary.json").exists()):
         t0 = time.perf_counter()
         analyze_dir(lig, out / "liggghts_results")

@@ -190,19 +190,33 @@ def run_liggghts(scene_path, out, nproc=1, binary=None, timeout=1800) -> dict:
         raise FileNotFoundError("LIGGGHTS not found on PATH: apt-get install -y liggghts")
     out = Path(out)
     export_scene(load_scene(scene_path), out)
+    t0 = time.perf_counter()
+    run_deck(out, nproc, binary, timeout)
+    summ = analyze_dir(out)
+    summ["_elapsed_s"] = time.perf_counter() - t0
+    return summ
+
+
+def run_deck(work, nproc=1, binary=None, timeout=None) -> float:
+    """Run the exported deck in `work` (in.ricemill) with LIGGGHTS, under mpirun for nproc > 1;
+    its output goes to work/out.liggghts. Returns the wall time (s); a failed run raises
+    RuntimeError with the output's last lines."""
+    from .export import find_liggghts
+    binary = binary or find_liggghts()
+    if binary is None:
+        raise FileNotFoundError("LIGGGHTS not found on PATH: apt-get install -y liggghts")
+    work = Path(work)
     cmd = [binary, "-in", "in.ricemill", "-log", "log.liggghts", "-echo", "none"]
     if nproc > 1:
         cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(nproc)] + cmd
     env = dict(os.environ, OMP_NUM_THREADS="1")
     t0 = time.perf_counter()
-    with open(out / "out.liggghts", "w") as fh:
-        r = subprocess.run(cmd, cwd=out, stdout=fh, stderr=subprocess.STDOUT, env=env, timeout=timeout)
+    with open(work / "out.liggghts", "w") as fh:
+        r = subprocess.run(cmd, cwd=work, stdout=fh, stderr=subprocess.STDOUT, env=env, timeout=timeout)
     if r.returncode != 0:
-        tail = (out / "out.liggghts").read_text(errors="replace").strip().splitlines()[-5:]
-        raise RuntimeError(f"LIGGGHTS failed (exit {r.returncode}) in {out}: " + " | ".join(tail))
-    summ = analyze_dir(out)
-    summ["_elapsed_s"] = time.perf_counter() - t0
-    return summ
+        tail = (work / "out.liggghts").read_text(errors="replace").strip().splitlines()[-5:]
+        raise RuntimeError(f"LIGGGHTS failed (exit {r.returncode}) in {work}: " + " | ".join(tail))
+    return time.perf_counter() - t0
 
 
 def compare(dir_a, dir_b) -> dict:

@@ -168,8 +168,6 @@ class ContactStatistics:
                 h.above = int(open_chunk[f"{name}_above"])
                 h.overflow = int(open_chunk[f"{name}_overflow"])
             self.impact_known = bool(open_chunk["impact_known"])
-        else:
-            self._chunk_first = len(self.t)
         if resid is not None:
             self._zone = np.array(resid["zone"], np.int8)
             self._since = np.array(resid["since"], np.float64)
