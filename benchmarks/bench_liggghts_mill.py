@@ -25,10 +25,11 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 from machine import cpu_name
 
 from ricedem.engine.bodies import scene_template
-from ricedem.liggghts import analyze_dir, export_scene, find_liggghts
+from ricedem.liggghts import analyze_dir, export_scene, find_liggghts, read_dump_frames
 from ricedem.liggghts.crosscheck import compare_with_errors, run_deck
 from ricedem.run import simulate_scene
 from ricedem.scene import load_scene
@@ -53,6 +54,46 @@ def liggghts_finished(work: Path) -> bool:
         return False
     runs = sum(1 for line in deck.read_text().splitlines() if line.split()[:1] == ["run"])
     return runs > 0 and log.read_text(errors="replace").count("Loop time of") == runs
+
+
+def wall_contact_checks(work: Path, t_from: float, mu: float) -> dict:
+    """What LIGGGHTS' wall contacts hold, per mesh, from dump.wall at t >= t_from: contacts per
+    dumped step, the share of entries that are a further triangle of the same mesh touching the
+    same sphere, the share with |F_t| > mu |F_n| (and the median and 90th percentile of
+    |F_t| / |F_n|), and the torque about +z of the normal and the tangential parts of the force
+    on the wall (N m, mean over the dumped steps)."""
+    meta = json.loads((work / "ricemill_export.json").read_text())
+    names = {w["mesh_index"]: w["name"] for w in meta["walls"] if "mesh_index" in w}
+    dt = float(meta["dt"])
+    acc = {m: {"n": 0, "dup": 0, "tn": 0.0, "tt": 0.0, "ratio": []} for m in names}
+    frames = 0
+    for step, _cols, a in read_dump_frames(work / "dump.wall"):
+        if step * dt < t_from:
+            continue
+        frames += 1
+        mesh, atom = a[:, 12].astype(np.int64), a[:, 14].astype(np.int64)
+        c, x, f = a[:, 0:3], a[:, 3:6], a[:, 15:18]
+        n = (c - x) / np.linalg.norm(c - x, axis=1)[:, None]
+        fn = np.einsum("ij,ij->i", f, n)[:, None] * n
+        ft = f - fn
+        for m, d in acc.items():
+            s = mesh == m
+            d["n"] += int(s.sum())
+            d["dup"] += int(s.sum() - len(np.unique(atom[s])))
+            d["tn"] += float(np.cross(c[s], -fn[s])[:, 2].sum())
+            d["tt"] += float(np.cross(c[s], -ft[s])[:, 2].sum())
+            d["ratio"].append(np.linalg.norm(ft[s], axis=1) / np.maximum(np.linalg.norm(fn[s], axis=1), 1e-30))
+    out = {}
+    for m, d in acc.items():
+        r = np.concatenate(d["ratio"]) if d["ratio"] else np.zeros(0)
+        out[names[m]] = {"contacts_per_step": d["n"] / max(frames, 1),
+                         "second_triangle_share": d["dup"] / max(d["n"], 1),
+                         "ft_over_mu_fn_share": float(np.mean(r > mu * (1 + 1e-3))) if len(r) else float("nan"),
+                         "ft_over_fn_median": float(np.median(r)) if len(r) else float("nan"),
+                         "ft_over_fn_p90": float(np.percentile(r, 90)) if len(r) else float("nan"),
+                         "torque_normal_N_m": d["tn"] / max(frames, 1),
+                         "torque_tangential_N_m": d["tt"] / max(frames, 1)}
+    return out
 
 
 def _fmt(x):
@@ -108,7 +149,6 @@ def main(argv=None):
         print(f"{r['quantity']:<32}{_fmt(r['a']):>11}{_fmt(r['a_err']):>10}{_fmt(r['b']):>11}"
               f"{_fmt(r['b_err']):>10}{100 * r['rel_diff']:>8.1f}{r['z']:>6.1f}")
     print("\nper region (8 regions each): regions with |z| < 2, median diff %, median |z|")
-    import numpy as np
     for q in ("contact_number", "mean_normal_force_N", "mean_sliding_distance_m", "abrasion_rate_g_s"):
         for ct in ("pp", "pr", "ps"):
             rows = [r for r in cmp_["regions"] if r["quantity"] == q and r["contact_type"] == ct]
@@ -116,6 +156,17 @@ def main(argv=None):
             d = np.array([r["rel_diff"] for r in rows], float)
             print(f"  {q:<26}{ct:>4}  {int(np.sum(np.abs(z) < 2)):>2}/{len(rows)}  "
                   f"{100 * np.nanmedian(d):>7.1f} %  {np.nanmedian(np.abs(z)):>5.1f}")
+    mu = next(it["static_friction"] for it in load_scene("vertical-mill").data["interactions"]
+              if sorted(it["pair"]) == ["rice", "steel"])
+    checks = wall_contact_checks(lig, float(slg["steady_state_s"]), mu)
+    res["liggghts_wall_contacts"] = checks
+    print(f"\nLIGGGHTS wall contacts at steady state (mu = {mu:g}): per mesh, contacts per dumped step, "
+          "share that is a second triangle of the mesh on the same sphere, share with |F_t| > mu |F_n|, "
+          "|F_t|/|F_n| median and p90, torque of the normal and tangential forces (N m)")
+    for name, c in checks.items():
+        print(f"  {name:<10}{c['contacts_per_step']:>8.1f}{100 * c['second_triangle_share']:>7.1f} %"
+              f"{100 * c['ft_over_mu_fn_share']:>7.1f} %{c['ft_over_fn_median']:>8.3f}{c['ft_over_fn_p90']:>8.3f}"
+              f"{c['torque_normal_N_m']:>11.4g}{c['torque_tangential_N_m']:>11.4g}")
     print(f"\nwall: ricedem {srd['wall_s']:.0f} s ({srd.get('threads')} threads), "
           f"LIGGGHTS loop {slg['wall_s']:.0f} s ({a.np} ranks)")
     text = json.dumps(res, indent=2, default=float)
