@@ -1,7 +1,7 @@
 """Where a mill step goes: the `warm-fast` mill's step split into its parts, per thread count.
 
     python benchmarks/bench_mill_step.py [--threads 1 2] [--steps 1000] [--spinup 300]
-        [--chunksize N] [--json out.json]
+        [--chunksize N] [--skin-test largest relative] [--json out.json]
 
 Wraps the engine's parts with timers (the kernels through `ricedem.engine.kernels.call`, the
 wall placement, the neighbour-list rebuild and the observer's contact sampling) and runs the
@@ -12,9 +12,11 @@ untimed rest (Python of the step loop, insertion test, guards) is the row "other
 --chunksize N sets Numba's parallel chunk size for the whole run (0: Numba's default, equal
 static blocks; N > 0: chunks of N iterations handed out as threads come free).
 Also printed: the rebuild's own parts in ms per rebuild (timers around the functions of
-`ricedem.engine.neighbors`), and what called the rebuilds (the spheres' displacement, 2 x the
-largest beyond the skin, or the moving walls'), with the mean displacements at the rebuild and
-the sphere speeds at the end.
+`ricedem.engine.neighbors`), and what called the rebuilds (the sphere pairs or the walls: under
+`--skin-test largest` 2 x the largest displacement beyond the skin or not, under `relative` the
+pair bound of `ricedem.engine.skin` beyond it or not), with the mean displacements at the
+rebuild and the sphere speeds at the end. `--skin-test largest relative` runs both rebuild
+tests (the classic "half the skin" rule and the engine's default) at each thread count.
 """
 from __future__ import annotations
 
@@ -51,7 +53,7 @@ def timed_into(spent: dict, name: str, fn, on: list):
     return wrapper
 
 
-def profile(threads: int, steps: int, spinup: int, chunksize: int = 0) -> dict:
+def profile(threads: int, steps: int, spinup: int, chunksize: int = 0, skin_test: str = "relative") -> dict:
     import numba
 
     from ricedem import Simulation
@@ -88,11 +90,19 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0) -> dict:
     triggers = []
     need = lists.need_rebuild
 
+    attribution = [0.0]
+
     def need_rebuild(st):
         r = need(st)
         if r and on[0] and not st.force_rebuild:
+            t0 = time.perf_counter()
             d = math.sqrt(st.dmax2)
-            triggers.append((2.0 * d > st.skin, d, wall_disp(st) if st.moving_walls else 0.0))
+            if st.skin_test == "relative":        # which bound used up the skin (time not counted)
+                by_spheres = lists.relative_bound(st, d, pairs=True, walls=False) > st.skin
+            else:
+                by_spheres = 2.0 * d > st.skin
+            triggers.append((by_spheres, d, wall_disp(st) if st.moving_walls else 0.0))
+            attribution[0] += time.perf_counter() - t0
         return r
     lists.need_rebuild = need_rebuild
     numba.set_parallel_chunksize(int(chunksize))
@@ -100,6 +110,7 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0) -> dict:
     lists.rebuild = timed("rebuild", lists.rebuild)
     sc = load_scene("vertical-mill", fidelity="warm-fast")
     sim = Simulation(sc, threads=threads)
+    sim.skin_test = skin_test
     o = sc.data["observers"][0]
     with tempfile.TemporaryDirectory() as tmp:
         ob = load_callable(o["factory"], "observer")(sim, sc, o["params"], Path(tmp))
@@ -114,7 +125,7 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0) -> dict:
         on[0] = True
         sim.run(steps * sim.dt, observers=[Timed()], sample_every=every)
         on[0] = False
-    wall = sim.wall_clock - w0
+    wall = sim.wall_clock - w0 - attribution[0]
     nr = max(1, sim.n_rebuilds - r0)
     speed = np.linalg.norm(sim.svel, axis=1)
     trig = np.array(triggers, float).reshape(-1, 3)
@@ -126,9 +137,13 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0) -> dict:
     ms = {k: 1e3 * v / steps for k, v in spent.items()}
     ms["other"] = 1e3 * wall / steps - sum(ms.values())
     ms["step"] = 1e3 * wall / steps
-    return {"threads": threads, "steps": steps, "chunksize": chunksize, "ms_per_step": ms, "n_spheres": sim.n_spheres_active,
+    return {"threads": threads, "skin_test": skin_test, "steps": steps, "chunksize": chunksize, "ms_per_step": ms, "n_spheres": sim.n_spheres_active,
             "steps_per_rebuild": steps / max(1, sim.n_rebuilds - r0),
             "sphere_steps_per_s": sim.n_spheres_active * steps / wall, "rebuild": rebuild}
+
+
+def label(r: dict) -> str:
+    return f"{r['threads']}T {r['skin_test'][:3]}"
 
 
 def main(argv=None):
@@ -137,38 +152,42 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--spinup", type=int, default=300)
     ap.add_argument("--chunksize", type=int, default=0)
+    ap.add_argument("--skin-test", nargs="+", default=["relative"], choices=["relative", "largest"],
+                    help="rebuild tests to run (each with every thread count)")
     ap.add_argument("--json", default=None)
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child is not None:
-        print(json.dumps(profile(a.child, a.steps, a.spinup, a.chunksize)))
+        print(json.dumps(profile(a.child, a.steps, a.spinup, a.chunksize, a.skin_test[0])))
         return 0
     rows = []
     for t in a.threads:
-        r = subprocess.run([sys.executable, __file__, "--child", str(t), "--steps", str(a.steps),
-                            "--spinup", str(a.spinup), "--chunksize", str(a.chunksize)],
-                           capture_output=True, text=True, check=True)
-        rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
+        for sk in a.skin_test:
+            r = subprocess.run([sys.executable, __file__, "--child", str(t), "--steps", str(a.steps),
+                                "--spinup", str(a.spinup), "--chunksize", str(a.chunksize), "--skin-test", sk],
+                               capture_output=True, text=True, check=True)
+            rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
     base = rows[0]
     print(f"warm-fast mill, {base['n_spheres']} spheres, {a.steps} steps; CPU {cpu_name()}; "
-          f"steps per rebuild {base['steps_per_rebuild']:.1f}; parallel chunk size {a.chunksize}")
-    head = "".join(f"{str(r['threads']) + ' thr ms':>12}" for r in rows)
-    scal = "".join(f"{'x' + str(r['threads']):>8}" for r in rows[1:])
+          f"parallel chunk size {a.chunksize}; columns: threads, rebuild test (skin.py)")
+    print("steps per rebuild: " + ", ".join(f"{label(r)} {r['steps_per_rebuild']:.2f}" for r in rows))
+    head = "".join(f"{label(r) + ' ms':>12}" for r in rows)
+    scal = "".join(f"{'x ' + label(r):>10}" for r in rows[1:])
     print(f"{'part':<15}{head}{scal}{'share':>8}")
     for k in PARTS + ("other", "step"):
         vals = "".join(f"{r['ms_per_step'][k]:>12.3f}" for r in rows)
-        sc = "".join(f"{base['ms_per_step'][k] / r['ms_per_step'][k]:>8.2f}" if r["ms_per_step"][k] > 0
-                     else f"{'':>8}" for r in rows[1:])
+        sc = "".join(f"{base['ms_per_step'][k] / r['ms_per_step'][k]:>10.2f}" if r["ms_per_step"][k] > 0
+                     else f"{'':>10}" for r in rows[1:])
         share = rows[-1]["ms_per_step"][k] / rows[-1]["ms_per_step"]["step"]
         print(f"{k:<15}{vals}{sc}{100 * share:>7.1f}%")
     print(f"\nrebuild parts, ms per rebuild")
-    print(f"{'part':<15}" + "".join(f"{str(r['threads']) + ' thr ms':>12}" for r in rows))
+    print(f"{'part':<15}" + "".join(f"{label(r) + ' ms':>12}" for r in rows))
     for k in NB_PARTS:
         print(f"{k:<15}" + "".join(f"{r['rebuild']['ms_per_rebuild'][k]:>12.3f}" for r in rows))
     for r in rows:
         b = r["rebuild"]
         sd, wd = b["sphere_disp_mean_m"], b["wall_disp_mean_m"]
-        print(f"{r['threads']} thread(s): rebuilds called by the spheres {b['by_spheres']}, by the walls "
+        print(f"{label(r)}: rebuilds called by the spheres {b['by_spheres']}, by the walls "
               f"{b['by_walls']}; mean displacement at the call: spheres "
               f"{1e3 * sd if sd is not None else float('nan'):.3f} mm, walls "
               f"{1e3 * wd if wd is not None else float('nan'):.3f} mm; sphere speed p50 / p99 / max "

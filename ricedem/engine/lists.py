@@ -13,20 +13,85 @@ import numpy as np
 
 from . import kernels as K
 from . import neighbors as NB
-from .walls import wall_disp
+from . import skin as SK
+from .walls import mesh_frames, wall_disp
+
+# side of the cubes of the relative-displacement bound, in list cells (2 rmax + skin): above 1,
+# so that spheres of cubes further apart than adjacent were more than the skin apart
+SKIN_CUBE = 1.5
+_NO_FRAMES = np.zeros((0, SK.FRAME_WIDTH))
+_SHAVE = 1.0 - 1e-9       # thresholds shaved: a sphere just at one is still counted
+SKIN_CHUNKS = 64         # chunks of the bounds' parallel maxima (any number gives the same maximum)
 
 
 def need_rebuild(st) -> bool:
-    """True when a sphere may have moved (or a wall point may have come) more than the skin
-    since the last build, or a change (insertion, removal, relocation) asked for one."""
+    """True when a contact missing from the lists may have closed since the last build, or a
+    change (insertion, removal, relocation) asked for one.
+
+    The quick test is the classic one: no sphere moved more than half the skin, and no sphere
+    plus wall point more than the skin. When it fails and `st.skin_test` is "relative" (the
+    default), the finer bounds of `skin.py` decide: spheres nearby that moved together, and
+    spheres that moved along with a rigid mesh, do not use up the skin ("largest": the quick
+    test alone)."""
     if st.force_rebuild:
         return True
     dmax = math.sqrt(st.dmax2)           # max of disp2, from first_half
-    if 2.0 * dmax > st.skin:
+    pairs_ok = 2.0 * dmax <= st.skin
+    walls_ok = not st.moving_walls or dmax + wall_disp(st) <= st.skin
+    if pairs_ok and walls_ok:
+        return False
+    if st.skin_test != "relative":
         return True
-    if st.moving_walls and dmax + wall_disp(st) > st.skin:
-        return True
-    return False
+    return relative_bound(st, dmax, not pairs_ok, not walls_ok) > st.skin
+
+
+def relative_bound(st, dmax: float, pairs: bool = True, walls: bool = True) -> float:
+    """How far a contact missing from the lists may have closed since the last build, for
+    `need_rebuild` (a conservative bound, see skin.py; above the skin: rebuild): of the sphere
+    pairs (`pairs`) and of the spheres and walls (`walls`; the other is known to be within)."""
+    b = 0.0
+    frames = _NO_FRAMES
+    if walls:
+        if st.W and dmax > st.skin:            # static walls: the sphere's own displacement
+            return dmax
+        if st.moving_walls:
+            if any(st.wall_type[i] != 2 for i in st.moving_idx):     # moving planes, cylinders
+                b = dmax + wall_disp(st, meshes=False)
+                if b > st.skin:
+                    return b
+            frames = mesh_frames(st, st.skin * _SHAVE)
+    side = SKIN_CUBE * st.h
+    if pairs and 2.0 * dmax >= side - 2.0 * st.rmax:     # spheres of cubes further apart
+        return 2.0 * dmax
+    if not pairs and not len(frames):
+        return b
+    if st.skin_cubes is None or st.skin_cubes[0] != st.n_rebuilds:
+        st.skin_cubes = _skin_cubes(st, side)
+    _, n, slot, occ, cube = st.skin_cubes
+    n_occ = len(occ)
+    box = st.pool.get("skin_box", n_occ, (6,))
+    fast = st.pool.get("skin_fast", n_occ, (), np.int8)
+    if st.skin_cubes_fresh:
+        box[:, :3] = np.inf
+        box[:, 3:] = -np.inf
+        fast[:] = 0
+        st.skin_cubes_fresh = False
+    slow = max(st.skin - dmax, 0.0) * _SHAVE if pairs else -1.0      # -1: no pair bound
+    bp, bf = SK.bounds(st.spos, st.sref, st.disp2, cube, slot, occ, n[0], n[1], n[2], slow,
+                       0.5 * st.skin * _SHAVE, frames, box, fast, st.pool.get("skin_touched", n_occ, (), np.int64))
+    return max(b, bp, bf)
+
+
+def _skin_cubes(st, side: float) -> tuple:
+    """The cubes of skin.bounds for the current lists (made at the first test after a build)."""
+    n = [max(1, int(math.ceil((st.hi[k] - st.lo[k]) / side))) for k in range(3)]
+    pool = st.pool
+    cube = pool.get("skin_cube", st.S, (), np.int64)
+    slot = pool.get("skin_slot", n[0] * n[1] * n[2], (), np.int64)
+    occ = pool.get("skin_occ", st.S, (), np.int64)
+    n_occ = SK.cube_map(st.sref, st.sbody, st.active, st.lo, 1.0 / side, n[0], n[1], n[2], cube, slot, occ)
+    st.skin_cubes_fresh = True
+    return st.n_rebuilds, n, slot, occ[:n_occ], cube
 
 
 def scratch_width(seen: int, width: int) -> int:
@@ -154,6 +219,7 @@ def rebuild(st, pool, sort_every: int = 0) -> None:
     st.wall_state_ref[:] = st.wall_state
     st.wall_geo_ref = st.wall_geo.copy()
     st.reset[:] = False
+    st.skin_cubes = None
     st.force_rebuild = False
     st.n_rebuilds += 1
 

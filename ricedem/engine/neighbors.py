@@ -5,9 +5,9 @@ form by i (`pstart`, `pj`). The pair kernel adds each pair's force to both spher
 `scatter_plan` splits the rows into chunks and gives each chunk "halo" rows for partners outside
 it, so chunks run in parallel without write conflicts (`transpose` indexes the halo rows by
 sphere for the final sum).
-Lists are rebuilt when the largest sphere displacement since the last build exceeds half the
-skin (or, for walls, when sphere + wall displacement exceed the skin); contact history is carried
-over from the old lists by matching (i, j) and (wall, element).
+Lists are rebuilt when a contact missing from them may have closed (lists.need_rebuild, with the
+bounds of skin.py); contact history is carried over from the old lists by matching (i, j) and
+(wall, element).
 """
 import math
 

@@ -58,6 +58,8 @@ class EngineState:
         self.sbody = _I0
         self.wear_pp_s = _f(0)
         self.dmax2 = 0.0               # max of disp2, returned by first_half each step
+        self.skin_test = "relative"    # lists.need_rebuild: "relative" bounds or "largest" only
+        self.skin_cubes = None         # lists._skin_cubes of the current lists, made when first needed
         self.rmax = self.rmin = 1.0
         # domain and cells (Simulation.setup_domain)
         self.lo = self.hi = _f(3)
@@ -224,6 +226,7 @@ class EngineState:
         if "wall_phase" in d:
             self.wall_phase = np.array(d["wall_phase"], float)
         self.reset = np.zeros(self.S, np.bool_)
+        self.skin_cubes = None
 
     # ------------------------------------------------------------------ memory order
     def permute_bodies(self, bp: np.ndarray) -> None:

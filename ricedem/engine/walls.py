@@ -184,21 +184,67 @@ def update_walls(st, walls: list[dict], t: float, only_moving: bool = False) -> 
     st.mesh_placed = True
 
 
-def wall_disp(st) -> float:
-    """Largest displacement of any wall point since the last list build."""
+def _disp(st, i: int, diag: float) -> float:
+    if st.wall_type[i] == 2:
+        s, ref = st.wall_state[i].tolist(), st.wall_state_ref[i].tolist()
+        da = abs(s[0] - ref[0])
+        dm = 2.0 * st.wall_rmax[i] * math.sin(min(da, math.pi) / 2.0)
+        return dm + math.dist(s[1:], ref[1:])
+    g, r = st.wall_geo[i].tolist(), st.wall_geo_ref[i].tolist()
+    return math.dist(g[0:3], r[0:3]) + math.dist(g[3:6], r[3:6]) * diag
+
+
+def wall_disp(st, meshes: bool = True) -> float:
+    """Largest displacement of any wall point since the last list build (`meshes=False`: of
+    the moving planes and cylinders only)."""
     m = 0.0
     diag = math.dist(st.hi, st.lo)
     for i in st.moving_idx:          # static walls do not move between updates
-        if st.wall_type[i] == 2:
-            s, ref = st.wall_state[i].tolist(), st.wall_state_ref[i].tolist()
-            da = abs(s[0] - ref[0])
-            dm = 2.0 * st.wall_rmax[i] * math.sin(min(da, math.pi) / 2.0)
-            dm += math.dist(s[1:], ref[1:])
-        else:
-            g, r = st.wall_geo[i].tolist(), st.wall_geo_ref[i].tolist()
-            dm = math.dist(g[0:3], r[0:3]) + math.dist(g[3:6], r[3:6]) * diag
-        m = max(m, dm)
+        if meshes or st.wall_type[i] != 2:
+            m = max(m, _disp(st, i, diag))
     return m
+
+
+def mesh_frames(st, skin: float) -> np.ndarray:
+    """The frames of the moving meshes for `skin.bounds`, one row per distinct placement
+    (meshes that turn together share one): c, u, R_now^T, off_now, R_ref^T, off_ref, reach and
+    the threshold, for a mesh placed as x = R (x0 - c) + c + off now and at the last list build.
+    reach: how far from the axis a sphere centre can touch the mesh (inf for a translating one).
+    threshold: the sphere displacement |d| below which its displacement in the mesh's frame
+    stays within `skin`; from |d'| <= |d| + |(I - R_now R_ref^T)(x_ref - c)| + |off_now - off_ref|,
+    with the build position x_ref at most reach + |d| from the axis:
+    |d'| <= |d| (1 + 2 sin(da / 2)) + 2 reach sin(da / 2) + |off_now - off_ref|."""
+    frames: dict = {}
+    for i in st.moving_idx:
+        if st.wall_type[i] != 2:
+            continue
+        rot, _, _, _, u, c, _ = st.motion_cache[i][1]     # set by update_walls
+        s, ref = st.wall_state[i], st.wall_state_ref[i]
+        key = (rot, tuple(s.tolist()), tuple(ref.tolist()), tuple(np.asarray(c).tolist()), u)
+        reach = float(st.wall_rmax[i]) + st.rmax if rot else math.inf
+        if key in frames:
+            frames[key][30] = max(frames[key][30], reach)
+            continue
+        row = np.zeros(32)
+        if rot:
+            row[0:3] = c
+            row[3:6] = u
+            row[6:15] = rotation_matrix(u, -float(s[0])).ravel()
+            row[18:27] = rotation_matrix(u, -float(ref[0])).ravel()
+        else:
+            row[5] = 1.0
+            row[6:15] = _EYE3.ravel()
+            row[15:18] = s[1:]
+            row[18:27] = _EYE3.ravel()
+            row[27:30] = ref[1:]
+        row[30] = reach
+        frames[key] = row
+    out = np.array(list(frames.values())).reshape(-1, 32)
+    for k, (rot, s, ref, _, _) in enumerate(frames):
+        sn = 2.0 * math.sin(min(abs(s[0] - ref[0]), math.pi) / 2.0) if rot else 0.0
+        grow = (sn * out[k, 30] if rot else 0.0) + math.dist(s[1:], ref[1:])
+        out[k, 31] = (skin - grow) / (1.0 + sn)
+    return out
 
 
 def load_wall_mesh(w: dict, fname: str, index: int) -> TriMesh:
