@@ -536,20 +536,43 @@ def transfer_walls(old_wstart, old_wall, old_elem, old_hist, old_side, old_touch
                     break
 
 
+@njit(inline="always", cache=True)
+def _place_triangle(t, tri_v0, tri_n0, R, c, off, tri_v, tri_n):
+    for k in range(3):
+        x = tri_v0[t, k, 0] - c[0]
+        y = tri_v0[t, k, 1] - c[1]
+        z = tri_v0[t, k, 2] - c[2]
+        tri_v[t, k, 0] = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + c[0] + off[0]
+        tri_v[t, k, 1] = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + c[1] + off[1]
+        tri_v[t, k, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + c[2] + off[2]
+    x = tri_n0[t, 0]
+    y = tri_n0[t, 1]
+    z = tri_n0[t, 2]
+    tri_n[t, 0] = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z
+    tri_n[t, 1] = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
+    tri_n[t, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
+
+
+# below this many triangles a mesh is placed by one thread: a parallel region costs more than
+# the work (the mill's 748-triangle screw: 0.02 ms serial; its three rotor meshes took 0.17 ms
+# per step on two threads in parallel regions against 0.11 on one)
+SERIAL_TRIANGLES = 20000
+
+
+@njit(cache=True)
+def _move_serial(tri_v0, tri_n0, t0, t1, R, c, off, tri_v, tri_n):
+    for t in range(t0, t1):
+        _place_triangle(t, tri_v0, tri_n0, R, c, off, tri_v, tri_n)
+
+
 @njit(parallel=True, cache=True)
-def move_mesh(tri_v0, tri_n0, t0, t1, R, c, off, tri_v, tri_n):
-    """tri_v = R (tri_v0 - c) + c + off and tri_n = R tri_n0 for triangles t0..t1."""
+def _move_parallel(tri_v0, tri_n0, t0, t1, R, c, off, tri_v, tri_n):
     for t in prange(t0, t1):
-        for k in range(3):
-            x = tri_v0[t, k, 0] - c[0]
-            y = tri_v0[t, k, 1] - c[1]
-            z = tri_v0[t, k, 2] - c[2]
-            tri_v[t, k, 0] = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + c[0] + off[0]
-            tri_v[t, k, 1] = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + c[1] + off[1]
-            tri_v[t, k, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + c[2] + off[2]
-        x = tri_n0[t, 0]
-        y = tri_n0[t, 1]
-        z = tri_n0[t, 2]
-        tri_n[t, 0] = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z
-        tri_n[t, 1] = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
-        tri_n[t, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
+        _place_triangle(t, tri_v0, tri_n0, R, c, off, tri_v, tri_n)
+
+
+def move_mesh(tri_v0, tri_n0, t0, t1, R, c, off, tri_v, tri_n):
+    """tri_v = R (tri_v0 - c) + c + off and tri_n = R tri_n0 for triangles t0..t1 (the same
+    numbers whether one thread or several place them)."""
+    fn = _move_serial if t1 - t0 < SERIAL_TRIANGLES else _move_parallel
+    fn(tri_v0, tri_n0, t0, t1, R, c, off, tri_v, tri_n)
