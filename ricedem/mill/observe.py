@@ -165,7 +165,7 @@ class MillObserver:
             self.layout = slot_layout(tpl.offsets, tpl.radii)
         self.wall_type = wall_types(parts)
         self.profile_exact: list = []           # (t, (slots, 4) cumulative J) at the timeseries times
-        self._slots_step, self._slots_all = None, None   # slot of every sphere, for one step
+        self._slots_off, self._slots_all = None, None    # slot of every sphere, for these offsets
         tparts, taxis = torque_walls(scene_data, [(w.name, w.part, w.index) for w in sim.walls])
         self.stats = ContactStatistics(
             self.regions, parts, n_bodies, sim.dt, region_volume=vols,
@@ -270,10 +270,12 @@ class MillObserver:
             self.save_state(sim)       # same step as the engine's checkpoint
 
     def _slots(self, sim) -> np.ndarray:
-        """Slot of every sphere (by the engine's sphere index), once per step."""
-        if self._slots_step != sim.step_count:
-            self._slots_all = self.layout.slots_of(sim.spheres.offset)
-            self._slots_step = sim.step_count
+        """Slot of every sphere (by the engine's sphere index). The body-frame offsets change
+        only when the engine reorders its bodies, so the slots are recomputed only then."""
+        off = sim.spheres.offset
+        if self._slots_off is None or not np.array_equal(off, self._slots_off):
+            self._slots_all = self.layout.slots_of(off)
+            self._slots_off = np.array(off)
         return self._slots_all
 
     def _checkpoint_callback(self, sim) -> None:

@@ -7,13 +7,15 @@ horizontal cross-section (a regular polygon, the seed's octagon), so that
 grains in a hopper that surrounds the chamber at the same height are not
 counted.  Points outside every region get index ``-1``.
 
-Pure numpy; no I/O.
+Pure computation (numpy, and one Numba loop for the per-sample region index); no I/O.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 OUTSIDE = -1
 
@@ -82,15 +84,22 @@ class Regions:
         return np.all(proj <= self.apothem, axis=1)
 
     def index(self, points: np.ndarray) -> np.ndarray:
-        """0-based region index of each point, ``-1`` outside all regions."""
-        p = np.asarray(points, dtype=np.float64)
+        """0-based region index of each point, ``-1`` outside all regions (the slab test of
+        the module docstring and `inside_screen`, in one pass: the observer calls it twice per
+        contact sample)."""
+        p = np.ascontiguousarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"Regions.index: points must have shape (n, 3), got {p.shape}")
-        # 1e-9 of a region absorbs round-off at the boundaries (0.06-0.05)/0.01 < 1
-        k = np.floor((p[:, 2] - self.z0) / self.dz + 1e-9)
-        ok = (k >= 0) & (k < self.n) & self.inside_screen(p)
-        out = np.full(len(p), OUTSIDE, dtype=np.int64)
-        out[ok] = k[ok].astype(np.int64)
+        if not np.isfinite(self.apothem):
+            mode, c, s = 0, np.zeros(0), np.zeros(0)
+        elif self.sides == 0:
+            mode, c, s = 1, np.zeros(0), np.zeros(0)
+        else:
+            ang = self.rotation + 2.0 * np.pi * np.arange(self.sides) / self.sides
+            mode, c, s = 2, np.cos(ang), np.sin(ang)
+        out = np.empty(len(p), dtype=np.int64)
+        _region_index(p, float(self.z0), float(self.dz), int(self.n), mode, float(self.apothem), c, s,
+                      float(self.center[0]), float(self.center[1]), out)
         return out
 
     def count_per_region(self, points: np.ndarray) -> np.ndarray:
@@ -100,3 +109,24 @@ class Regions:
     def counts(self, idx: np.ndarray) -> np.ndarray:
         """Number of entries of each region in an :meth:`index` result, shape (n,)."""
         return np.bincount(idx[idx >= 0], minlength=self.n)[: self.n]
+
+
+@njit(cache=True)
+def _region_index(p, z0, dz, n, mode, apothem, c, s, cx, cy, out):
+    """Regions.index: the same arithmetic as `inside_screen` and the slab test, per point
+    (mode 0: no radial test, 1: circle, 2: polygon with side normals (c, s))."""
+    for q in range(p.shape[0]):
+        # 1e-9 of a region absorbs round-off at the boundaries (0.06-0.05)/0.01 < 1
+        kf = (p[q, 2] - z0) / dz + 1e-9
+        ok = kf >= 0.0 and kf < n                  # False for NaN, as numpy's comparisons
+        if ok and mode > 0:
+            x = p[q, 0] - cx
+            y = p[q, 1] - cy
+            if mode == 1:
+                ok = x * x + y * y <= apothem * apothem
+            else:
+                for m in range(c.shape[0]):
+                    if not x * c[m] + y * s[m] <= apothem:
+                        ok = False
+                        break
+        out[q] = int(math.floor(kf)) if ok else OUTSIDE

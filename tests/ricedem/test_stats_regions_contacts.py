@@ -66,3 +66,24 @@ def test_classify_rejects_wall_contact_without_wall():
     tw = wall_types(["shaft"])
     with pytest.raises(ValueError, match="wall index"):
         classify(np.array([-1]), np.array([-1]), tw)
+
+
+def test_region_index_matches_the_slab_and_screen_tests():
+    """Regions.index (one compiled pass) gives what the slab test and inside_screen give, on
+    random points, points on the region and screen boundaries, and NaN."""
+    rng = np.random.default_rng(5)
+    for reg in (Regions(z0=0.05, dz=0.01, n=8, apothem=0.02, sides=8, rotation=np.pi / 8),
+                Regions(z0=0.05, dz=0.01, n=8, apothem=0.02, sides=0), Regions(z0=0.0, dz=0.002, n=3)):
+        p = np.column_stack([rng.uniform(-0.03, 0.03, 4000), rng.uniform(-0.03, 0.03, 4000),
+                             rng.uniform(0.0, 0.15, 4000)])
+        p[:200, 2] = reg.z0 + reg.dz * rng.integers(-1, reg.n + 2, 200)       # on slab boundaries
+        if np.isfinite(reg.apothem):
+            phi = rng.uniform(0, 2 * np.pi, 200)
+            p[200:400, 0], p[200:400, 1] = reg.apothem * np.cos(phi), reg.apothem * np.sin(phi)
+        p[400:410] = np.nan
+        k = np.floor((p[:, 2] - reg.z0) / reg.dz + 1e-9)
+        ok = (k >= 0) & (k < reg.n) & reg.inside_screen(p)
+        want = np.where(ok, np.nan_to_num(k, nan=-1), -1).astype(np.int64)
+        got = reg.index(p)
+        assert np.array_equal(got, want)
+        assert set(np.unique(got)) >= {-1, 0, reg.n - 1}
