@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import gather as G
+
 
 class State:
     """Per-body arrays (views of the simulation's arrays)."""
@@ -91,35 +93,26 @@ class ContactSample:
 
 def contact_sample(st) -> ContactSample | None:
     """The contacts of the last force call (None without the "wear" effect, which is what
-    records the per-contact force and velocities)."""
+    records the per-contact force and velocities): the touching pairs, then the active wall
+    contacts, gathered by engine/gather.py."""
     if not st.f_wear:
         return None
-    act = np.nonzero(st.povl > 0)[0]
-    i = st.pi[act]
-    j = st.pj[act]
-    dvec = st.spos[j] - st.spos[i]
-    dist = np.linalg.norm(dvec, axis=1)
-    n = dvec / np.where(dist > 0, dist, 1.0)[:, None]
-    delta = st.srad[i] + st.srad[j] - dist
-    pt = st.spos[i] + n * (st.srad[i] - 0.5 * delta)[:, None]
-    we = np.nonzero(st.wact == 1)[0]
-    owner = np.repeat(np.arange(st.S), np.diff(st.wstart))[we]
-    wall = st.wc_wall[we]
-    elem = np.where(st.wall_type[wall] == 2, st.wc_elem[we] - st.tri_offset[wall], -1)
-    npp = len(act)
-    bid = st.body_id
-    return ContactSample(
-        body_i=bid[np.concatenate([st.sbody[i], st.sbody[owner]])],
-        body_j=np.concatenate([bid[st.sbody[j]], np.full(len(we), -1, np.int64)]),
-        wall=np.concatenate([np.full(npp, -1, np.int64), wall]),
-        element=np.concatenate([np.full(npp, -1, np.int64), elem]),
-        sphere_i=np.concatenate([i, owner]),
-        sphere_j=np.concatenate([j, np.full(len(we), -1, np.int64)]),
-        point=np.concatenate([pt, st.wcp[we]]),
-        normal=np.concatenate([n, st.wnrm[we]]),
-        fn=np.concatenate([st.pfn[act], st.wfn[we]]),
-        vt=np.concatenate([st.pvt[act], st.wvt[we]]),
-        vn=np.concatenate([st.pvn[act], st.wvn[we]]),
-        new=np.concatenate([st.pnew[act], st.wnew[we]]).astype(bool),
-        # force on the sphere as a vector: wall contacts only (pair contacts: NaN)
-        force=np.concatenate([np.full((npp, 3), np.nan), st.wfv[we]]))
+    act = np.flatnonzero(st.povl > 0)
+    we = np.flatnonzero(st.wact == 1)
+    owner = np.searchsorted(st.wstart, we, side="right") - 1     # the row holding each entry
+    npp, n = len(act), len(act) + len(we)
+    out = {f: np.empty(n, np.int64) for f in ("body_i", "body_j", "wall", "element", "sphere_i", "sphere_j")}
+    out.update({f: np.empty(n) for f in ("fn", "vt", "vn")})
+    out.update({f: np.empty((n, 3)) for f in ("point", "normal", "force")})
+    new = np.empty(n, np.bool_)
+    G.pair_rows(act, st.pi, st.pj, st.spos, st.srad, st.sbody, st.body_id, st.pfn, st.pvt, st.pvn,
+                st.pnew, out["body_i"], out["body_j"], out["sphere_i"], out["sphere_j"], out["point"],
+                out["normal"], out["fn"], out["vt"], out["vn"], new)
+    out["wall"][:npp] = -1
+    out["element"][:npp] = -1
+    out["force"][:npp] = np.nan          # force on the sphere as a vector: wall contacts only
+    G.wall_rows(we, owner, npp, st.wc_wall, st.wc_elem, st.wall_type, st.tri_offset, st.sbody,
+                st.body_id, st.wcp, st.wnrm, st.wfn, st.wvt, st.wvn, st.wnew, st.wfv, out["body_i"],
+                out["body_j"], out["wall"], out["element"], out["sphere_i"], out["sphere_j"],
+                out["point"], out["normal"], out["fn"], out["vt"], out["vn"], new, out["force"])
+    return ContactSample(new=new, **out)
