@@ -183,3 +183,26 @@ def test_relative_and_largest_rules_give_the_same_run(tmp_path):
     assert np.all(a[2] > 0.3)                       # every sphere was hit (tip speed 1.7 m/s)
     assert b[1] < a[1]
     assert np.abs(a[0] - b[0]).max() < 1e-9
+
+
+def test_a_resumed_run_takes_the_same_rebuild_decisions(tmp_path):
+    """Grains stirred by the paddle, checkpointed between two rebuilds: the resumed run makes
+    the same rebuilds (its cubes are made afresh from the saved build positions) and ends
+    bit for bit where the straight run ends."""
+    from ricedem.output.checkpoint import load_checkpoint, save_checkpoint
+    b = Simulation(_paddle_scene(tmp_path))
+    b.step(1500)
+    while b.skin_cubes is None:                  # stop where the finer bounds are in use
+        b.step(1)
+    n = b.step_count
+    save_checkpoint(b, tmp_path / "ck.npz")
+    a = Simulation(_paddle_scene(tmp_path))
+    a.step(n)
+    ra = a.n_rebuilds
+    a.step(3000 - n)
+    c = Simulation(_paddle_scene(tmp_path))
+    load_checkpoint(c, tmp_path / "ck.npz")
+    rc = c.n_rebuilds
+    c.step(3000 - n)
+    assert c.n_rebuilds - rc == a.n_rebuilds - ra > 10
+    assert np.array_equal(a.bpos, c.bpos) and np.array_equal(a.bvel, c.bvel)
