@@ -4,10 +4,12 @@ Numba cache.
     python benchmarks/bench_mill_compile.py [--fidelity warm-fast] [--threads 2] [--steps 20]
         [--json out.json]
 
-Runs two child processes on one fresh NUMBA_CACHE_DIR: the first compiles every kernel of the
-scene's first --steps steps and of one contact sample (empty cache), the second loads them
-(filled cache). Each prints the time to import ricedem, to build the `vertical-mill`
-Simulation, to run its first step and the other steps with the sample, and per
+Runs three child processes: on a fresh NUMBA_CACHE_DIR one compiles every kernel of the
+scene's first --steps steps and of one contact sample, with the force kernels compiled beside it
+by the engine's helper process (ricedem/engine/warmup.py; "empty, helper"); on another fresh
+cache one does the same with the helper off (RICEDEM_PARALLEL_COMPILE=0; "empty, none"); then
+one loads the first cache ("filled"). Each prints the time to import ricedem, to build the
+`vertical-mill` Simulation, to run its first step and the other steps with the sample, and per
 kernel the time Numba spent in it (its "numba:compile" events, which cover loading from the
 cache as well; a kernel's time includes the functions inlined into it, and the first kernel
 compiled also pays Numba's one-time start-up).
@@ -76,21 +78,22 @@ def main(argv=None):
         print(json.dumps(child(a.fidelity, a.threads, a.steps)))
         return 0
     rows = []
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        for label in ("empty cache", "filled cache"):
+    with tempfile.TemporaryDirectory() as c1, tempfile.TemporaryDirectory() as c2:
+        for label, cache, helper in (("empty, helper", c1, "1"), ("empty, none", c2, "0"),
+                                     ("filled", c1, "1")):
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache, RICEDEM_PARALLEL_COMPILE=helper)
             r = subprocess.run([sys.executable, __file__, "--child", "--fidelity", a.fidelity,
-                                "--threads", str(a.threads), "--steps", str(a.steps)], env=env, capture_output=True, text=True,
-                               check=True)
+                                "--threads", str(a.threads), "--steps", str(a.steps)], env=env,
+                               capture_output=True, text=True, check=True)
             rows.append(dict(json.loads(r.stdout.strip().splitlines()[-1]), label=label))
     print(f"vertical-mill {a.fidelity}, first step, {a.threads} thread(s); CPU {cpu_name()}")
-    print(f"{'':<32}" + "".join(f"{r['label']:>14}" for r in rows))
+    print(f"{'cache, compile helper':<32}" + "".join(f"{r['label']:>15}" for r in rows))
     for k in ("import_s", "build_s", "first_step_s", "next_steps_and_a_sample_s"):
-        print(f"{k:<32}" + "".join(f"{r[k]:>14.2f}" for r in rows))
-    names = sorted(rows[0]["kernels_s"], key=lambda n: -rows[0]["kernels_s"][n])
+        print(f"{k:<32}" + "".join(f"{r[k]:>15.2f}" for r in rows))
+    names = sorted(rows[1]["kernels_s"], key=lambda n: -rows[1]["kernels_s"][n])
     print("per kernel, s")
     for n in names:
-        print(f"  {n:<30}" + "".join(f"{r['kernels_s'].get(n, 0.0):>14.2f}" for r in rows))
+        print(f"  {n:<30}" + "".join(f"{r['kernels_s'].get(n, 0.0):>15.2f}" for r in rows))
     if a.json:
         Path(a.json).write_text(json.dumps({"cpu": cpu_name(), "rows": rows}, indent=1))
     return 0

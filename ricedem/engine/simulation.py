@@ -17,7 +17,7 @@ from ..contact.effects import KernelFlags
 from ..contact.params import pair_table
 from ..scene import Scene, SceneError
 from . import kernels as K
-from . import lists
+from . import lists, warmup
 from .bodies import build_bodies, place_spheres, scene_template, set_omega
 from .buffers import Pool
 from .domain import check_dt, insert_due, rayleigh_limit, setup_domain
@@ -65,6 +65,7 @@ class Simulation(EngineState):
         best = rayleigh_limit(self, d, self.materials)
         self.t_rayleigh = best[0]
         check_dt(self.dt, best, sim, scene.fname)
+        self.compile_helper = warmup.start(self)    # force kernels compiled beside us (cold cache)
         self.alloc_lists()
         lists.alloc_pair_out(self, self.pool, 0)
         lists.plan_scatter(self, self.pool)
@@ -196,6 +197,9 @@ class Simulation(EngineState):
         deepest overlap / radius (max of sovl)."""
         dt = self.dt
         fl = self.flags
+        if self.compile_helper is not None:
+            self.compile_helper.wait()
+            self.compile_helper = None
         pshare, wshare = self.share_factors() if fl.share else (self.no_share, self.no_share)
         K.call(K.pair_forces, 5, fl.tang, fl.cap, fl.roll, fl.wear, fl.share, self.cbound,
                self.tgt, self.hbase, self.pstart, self.pj, self.phist, self.spos, self.srad,
