@@ -69,10 +69,17 @@ def start(sim) -> Helper | None:
     if key in _started or not _cold():
         return None
     _started.add(key)
-    fd, path = tempfile.mkstemp(prefix="ricedem-scene-", suffix=".pkl")
-    with os.fdopen(fd, "wb") as f:
-        pickle.dump(sim.scene, f)
-    env = dict(os.environ, RICEDEM_PARALLEL_COMPILE="0", NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "ricedem.engine.compile_helper", path], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    path = None
+    try:
+        fd, path = tempfile.mkstemp(prefix="ricedem-scene-", suffix=".pkl")
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(sim.scene, f)
+        env = dict(os.environ, RICEDEM_PARALLEL_COMPILE="0", NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        proc = subprocess.Popen([sys.executable, "-m", "ricedem.engine.compile_helper", path], env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except (OSError, pickle.PicklingError, TypeError, AttributeError):
+        # no helper then: this process compiles everything itself, as without one
+        if path is not None:
+            Path(path).unlink(missing_ok=True)
+        return None
     return Helper(proc, path)

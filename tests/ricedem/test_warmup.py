@@ -74,3 +74,20 @@ def test_the_helper_compiles_from_the_scene_it_is_given(tmp_path):
                        text=True, timeout=600, env=dict(os.environ, RICEDEM_PARALLEL_COMPILE="0"))
     assert r.returncode == 0, r.stderr
     assert not f.exists()
+
+
+def test_no_helper_when_it_cannot_be_started(monkeypatch):
+    """A helper that cannot start (here: no interpreter to run) leaves the run to compile
+    everything itself; the scene file is not left behind."""
+    def broken(*a, **kw):
+        raise OSError("no such file")
+    monkeypatch.setattr(warmup.subprocess, "Popen", broken)
+    monkeypatch.setattr(warmup, "_started", set())
+    monkeypatch.setattr(warmup, "_cold", lambda: True)
+    monkeypatch.delenv("RICEDEM_PARALLEL_COMPILE", raising=False)
+    made = []
+    real = warmup.tempfile.mkstemp
+    monkeypatch.setattr(warmup.tempfile, "mkstemp", lambda **kw: made.append(real(**kw)) or made[-1])
+    sim = Simulation(_bed(6000))
+    assert sim.compile_helper is None and len(made) == 1 and not Path(made[0][1]).exists()
+    sim.step(1)
