@@ -29,7 +29,7 @@ def need_rebuild(st) -> bool:
     change (insertion, removal, relocation) asked for one.
 
     The quick test is the classic one: no sphere moved more than half the skin, and no sphere
-    plus wall point more than the skin. When it fails and `st.skin_test` is "relative" (the
+    (plus wall point, for moving walls) more than the skin. When it fails and `st.skin_test` is "relative" (the
     default), the finer bounds of `skin.py` decide: spheres nearby that moved together, and
     spheres that moved along with a rigid mesh, do not use up the skin ("largest": the quick
     test alone)."""
@@ -37,7 +37,8 @@ def need_rebuild(st) -> bool:
         return True
     dmax = math.sqrt(st.dmax2)           # max of disp2, from first_half
     pairs_ok = 2.0 * dmax <= st.skin
-    walls_ok = not st.moving_walls or dmax + wall_disp(st) <= st.skin
+    # static walls: the sphere's own displacement; moving walls: plus the wall's
+    walls_ok = (not st.W or dmax <= st.skin) and (not st.moving_walls or dmax + wall_disp(st) <= st.skin)
     if pairs_ok and walls_ok:
         return False
     if st.skin_test != "relative":

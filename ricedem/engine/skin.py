@@ -85,6 +85,8 @@ def bounds(spos, sref, disp2, cube, slot, occ, nx, ny, nz, slow_pairs, half_skin
     bf = 0.0
     for s in range(S):
         e = disp2[s]
+        if not e >= 0.0 and cube[s] >= 0:       # NaN: no bound (the step's guard then stops)
+            return np.inf, np.inf
         if e <= thr2 or cube[s] < 0:
             continue
         d0 = spos[s, 0] - sref[s, 0]

@@ -75,7 +75,9 @@ def start(sim) -> Helper | None:
         with os.fdopen(fd, "wb") as f:
             pickle.dump(sim.scene, f)
         env = dict(os.environ, RICEDEM_PARALLEL_COMPILE="0", NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        # run from the folder that holds this ricedem, so that `-m` imports this very package
         proc = subprocess.Popen([sys.executable, "-m", "ricedem.engine.compile_helper", path], env=env,
+                                cwd=str(Path(__file__).resolve().parents[2]),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     except (OSError, pickle.PicklingError, TypeError, AttributeError):
         # no helper then: this process compiles everything itself, as without one

@@ -8,7 +8,7 @@ import pytest
 from ricedem import Simulation
 from ricedem.engine import lists
 from ricedem.geometry import TriMesh
-from ricedem.testing import make_scene, sphere
+from ricedem.testing import floor, make_scene, sphere
 
 TM = [{"name": "rice", "type": "ellipsoid", "long": 6.6e-3, "short": 2.2e-3, "n_spheres": 5}]
 
@@ -86,6 +86,32 @@ def test_one_fast_sphere_among_resting_ones():
     _displace(sim, d)
     assert (i, j) in _touching(sim)
     assert lists.need_rebuild(sim) is True
+
+
+def test_a_bed_moving_into_a_static_floor_asks_for_a_rebuild():
+    """Spheres just above a floor (outside the skin) all moved down together into it: the pair
+    bound is 0, but the floor contacts are missing from the lists, so the test must fire; so it
+    does for a falling bed: the relative and the classic test give the same trajectory."""
+    r, sk = 1.0e-3, 0.5e-3
+    parts = [sphere([0.003 * i, 0.003 * j, r + 1.2 * sk], r=r) for i in range(3) for j in range(3)]
+    scene = make_scene(parts, [floor()], gravity=(0, 0, 0), extra_sim={
+        "skin": sk, "domain": {"min": [-0.01, -0.01, -0.01], "max": [0.02, 0.02, 0.02]}})
+    sim = Simulation(scene)
+    sim.rebuild_lists()
+    assert len(sim.wc_wall) == 0
+    _displace(sim, np.tile([0.0, 0.0, -1.3 * sk], (sim.S, 1)))
+    assert lists.need_rebuild(sim) is True
+    out = {}
+    for rule in ("largest", "relative"):
+        parts = [sphere([0.003 * i, 0.003 * j, 0.004 + 0.0025 * k], r=r) for i in range(4) for j in range(4)
+                 for k in range(2)]
+        sim = Simulation(make_scene(parts, [floor()], extra_sim={
+            "skin": sk, "domain": {"min": [-0.01, -0.01, -0.01], "max": [0.03, 0.03, 0.03]}}))
+        sim.skin_test = rule
+        sim.step(3000)
+        out[rule] = sim.bpos.copy()
+    assert out["largest"][:, 2].min() < 1.5 * r                    # they reached the floor
+    assert np.abs(out["largest"] - out["relative"]).max() < 1e-9
 
 
 def test_a_bed_moving_as_one_keeps_its_lists_until_the_far_guard():
