@@ -21,7 +21,6 @@ from .walls import mesh_frames, wall_disp
 SKIN_CUBE = 1.5
 _NO_FRAMES = np.zeros((0, SK.FRAME_WIDTH))
 _SHAVE = 1.0 - 1e-9       # thresholds shaved: a sphere just at one is still counted
-SKIN_CHUNKS = 64         # chunks of the bounds' parallel maxima (any number gives the same maximum)
 
 
 def need_rebuild(st) -> bool:
@@ -29,10 +28,10 @@ def need_rebuild(st) -> bool:
     change (insertion, removal, relocation) asked for one.
 
     The quick test is the classic one: no sphere moved more than half the skin, and no sphere
-    (plus wall point, for moving walls) more than the skin. When it fails and `st.skin_test` is "relative" (the
-    default), the finer bounds of `skin.py` decide: spheres nearby that moved together, and
-    spheres that moved along with a rigid mesh, do not use up the skin ("largest": the quick
-    test alone)."""
+    (plus wall point, for moving walls) more than the skin. When it fails and `st.skin_test` is
+    "relative" (the default), the finer bounds of `skin.py` decide: spheres nearby that moved
+    together, and spheres that moved along with a rigid mesh, do not use up the skin
+    ("largest": the quick test alone)."""
     if st.force_rebuild:
         return True
     dmax = math.sqrt(st.dmax2)           # max of disp2, from first_half
@@ -66,33 +65,29 @@ def relative_bound(st, dmax: float, pairs: bool = True, walls: bool = True) -> f
         return 2.0 * dmax
     if not pairs and not len(frames):
         return b
-    if st.skin_cubes is None or st.skin_cubes[0] != st.n_rebuilds:
+    if st.skin_cubes is None:                  # reset by every rebuild and restore
         st.skin_cubes = _skin_cubes(st, side)
-    _, n, slot, occ, cube = st.skin_cubes
-    n_occ = len(occ)
-    box = st.pool.get("skin_box", n_occ, (6,))
-    fast = st.pool.get("skin_fast", n_occ, (), np.int8)
-    if st.skin_cubes_fresh:
-        box[:, :3] = np.inf
-        box[:, 3:] = -np.inf
-        fast[:] = 0
-        st.skin_cubes_fresh = False
+    n, cube, slot, occ, box, fast, touched = st.skin_cubes
     slow = max(st.skin - dmax, 0.0) * _SHAVE if pairs else -1.0      # -1: no pair bound
     bp, bf = SK.bounds(st.spos, st.sref, st.disp2, cube, slot, occ, n[0], n[1], n[2], slow,
-                       0.5 * st.skin * _SHAVE, frames, box, fast, st.pool.get("skin_touched", n_occ, (), np.int64))
+                       0.5 * st.skin * _SHAVE, frames, box, fast, touched)
     return max(b, bp, bf)
 
 
 def _skin_cubes(st, side: float) -> tuple:
-    """The cubes of skin.bounds for the current lists (made at the first test after a build)."""
+    """The cubes of skin.bounds for the current lists and their scratch, the boxes empty
+    (made at the first test after a build; `bounds` leaves them empty again)."""
     n = [max(1, int(math.ceil((st.hi[k] - st.lo[k]) / side))) for k in range(3)]
     pool = st.pool
     cube = pool.get("skin_cube", st.S, (), np.int64)
     slot = pool.get("skin_slot", n[0] * n[1] * n[2], (), np.int64)
     occ = pool.get("skin_occ", st.S, (), np.int64)
     n_occ = SK.cube_map(st.sref, st.sbody, st.active, st.lo, 1.0 / side, n[0], n[1], n[2], cube, slot, occ)
-    st.skin_cubes_fresh = True
-    return st.n_rebuilds, n, slot, occ[:n_occ], cube
+    box = pool.get("skin_box", n_occ, (6,))
+    box[:, :3] = np.inf
+    box[:, 3:] = -np.inf
+    fast = pool.get("skin_fast", n_occ, (), np.int8, fill=0)
+    return n, cube, slot, occ[:n_occ], box, fast, pool.get("skin_touched", n_occ, (), np.int64)
 
 
 def scratch_width(seen: int, width: int) -> int:

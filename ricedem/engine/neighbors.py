@@ -17,6 +17,16 @@ from numba import njit, prange
 W_PLANE, W_CYL, W_MESH = 0, 1, 2
 
 
+@njit(inline="always", cache=True)
+def cell_of(pos, s, lo, inv_h, nx, ny, nz):
+    """Cell (z-major index) of point pos[s] in a grid of cells 1 / inv_h wide from lo; points
+    outside the grid go to its edge cells."""
+    ix = min(max(int((pos[s, 0] - lo[0]) * inv_h), 0), nx - 1)
+    iy = min(max(int((pos[s, 1] - lo[1]) * inv_h), 0), ny - 1)
+    iz = min(max(int((pos[s, 2] - lo[2]) * inv_h), 0), nz - 1)
+    return (iz * ny + iy) * nx + ix
+
+
 @njit(cache=True)
 def cell_sort(spos, sact, lo, inv_h, nx, ny, nz, cell, start, order):
     """Counting sort of the active spheres by cell, into caller-owned arrays (reused between
@@ -30,13 +40,7 @@ def cell_sort(spos, sact, lo, inv_h, nx, ny, nz, cell, start, order):
         if not sact[s]:
             cell[s] = -1
             continue
-        ix = int((spos[s, 0] - lo[0]) * inv_h)
-        iy = int((spos[s, 1] - lo[1]) * inv_h)
-        iz = int((spos[s, 2] - lo[2]) * inv_h)
-        ix = min(max(ix, 0), nx - 1)
-        iy = min(max(iy, 0), ny - 1)
-        iz = min(max(iz, 0), nz - 1)
-        c = (iz * ny + iy) * nx + ix
+        c = cell_of(spos, s, lo, inv_h, nx, ny, nz)
         cell[s] = c
         start[c + 1] += 1
     for c in range(C):

@@ -22,7 +22,9 @@ resumed run takes the same rebuild decisions.
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from .neighbors import cell_of
 
 
 FRAME_WIDTH = 32      # a frame row of `bounds`: c, u, R_now^T (9), off_now, R_ref^T (9), off_ref,
@@ -41,10 +43,7 @@ def cube_map(sref, sbody, active, lo, inv_l, nx, ny, nz, cube, slot, occ):
         cube[s] = -1
         if not active[sbody[s]]:
             continue
-        ix = min(max(int((sref[s, 0] - lo[0]) * inv_l), 0), nx - 1)
-        iy = min(max(int((sref[s, 1] - lo[1]) * inv_l), 0), ny - 1)
-        iz = min(max(int((sref[s, 2] - lo[2]) * inv_l), 0), nz - 1)
-        c = (iz * ny + iy) * nx + ix
+        c = cell_of(sref, s, lo, inv_l, nx, ny, nz)
         cube[s] = c
         if slot[c] < 0:
             slot[c] = n_occ

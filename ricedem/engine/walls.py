@@ -16,6 +16,7 @@ from ..geometry import TriMesh, rotation_matrix
 from ..plugins import PluginError, load_callable
 from ..scene import SceneError
 from . import neighbors as NB
+from .skin import FRAME_WIDTH
 
 W_TYPES = {"plane": 0, "cylinder": 1, "mesh": 2}
 _ZERO3 = np.zeros(3)      # shared constants of update_walls: never written to
@@ -225,7 +226,7 @@ def mesh_frames(st, skin: float) -> np.ndarray:
         if key in frames:
             frames[key][30] = max(frames[key][30], reach)
             continue
-        row = np.zeros(32)
+        row = np.zeros(FRAME_WIDTH)
         if rot:
             row[0:3] = c
             row[3:6] = u
@@ -239,7 +240,7 @@ def mesh_frames(st, skin: float) -> np.ndarray:
             row[27:30] = ref[1:]
         row[30] = reach
         frames[key] = row
-    out = np.array(list(frames.values())).reshape(-1, 32)
+    out = np.array(list(frames.values())).reshape(-1, FRAME_WIDTH)
     for k, (rot, s, ref, _, _) in enumerate(frames):
         sn = 2.0 * math.sin(min(abs(s[0] - ref[0]), math.pi) / 2.0) if rot else 0.0
         grow = (sn * out[k, 30] if rot else 0.0) + math.dist(s[1:], ref[1:])
