@@ -79,9 +79,14 @@ class Regions:
             return np.ones(len(p), dtype=bool)
         if self.sides == 0:
             return x * x + y * y <= self.apothem * self.apothem
-        ang = self.rotation + 2.0 * np.pi * np.arange(self.sides) / self.sides
-        proj = np.outer(x, np.cos(ang)) + np.outer(y, np.sin(ang))
+        c, s = self._side_normals()
+        proj = np.outer(x, c) + np.outer(y, s)
         return np.all(proj <= self.apothem, axis=1)
+
+    def _side_normals(self) -> tuple[np.ndarray, np.ndarray]:
+        """(cos, sin) of the outward normal of each side of the polygon."""
+        ang = self.rotation + 2.0 * np.pi * np.arange(self.sides) / self.sides
+        return np.cos(ang), np.sin(ang)
 
     def index(self, points: np.ndarray) -> np.ndarray:
         """0-based region index of each point, ``-1`` outside all regions (the slab test of
@@ -95,8 +100,7 @@ class Regions:
         elif self.sides == 0:
             mode, c, s = 1, np.zeros(0), np.zeros(0)
         else:
-            ang = self.rotation + 2.0 * np.pi * np.arange(self.sides) / self.sides
-            mode, c, s = 2, np.cos(ang), np.sin(ang)
+            mode, (c, s) = 2, self._side_normals()
         out = np.empty(len(p), dtype=np.int64)
         _region_index(p, float(self.z0), float(self.dz), int(self.n), mode, float(self.apothem), c, s,
                       float(self.center[0]), float(self.center[1]), out)
