@@ -179,15 +179,22 @@ def run_ricedem(scene_path, out, threads=None) -> dict:
     return summ
 
 
+def _binary(binary=None) -> str:
+    """The LIGGGHTS executable: `binary`, else the one on PATH; FileNotFoundError when none."""
+    from .export import find_liggghts
+    binary = binary or find_liggghts()
+    if binary is None:
+        raise FileNotFoundError("LIGGGHTS not found on PATH: apt-get install -y liggghts")
+    return binary
+
+
 def run_liggghts(scene_path, out, nproc=1, binary=None, timeout=1800) -> dict:
     """Export the scene into `out`, run LIGGGHTS there, analyse; returns the summary."""
     from ricedem.scene import load_scene
 
     from .analyze import analyze_dir
-    from .export import export_scene, find_liggghts
-    binary = binary or find_liggghts()
-    if binary is None:
-        raise FileNotFoundError("LIGGGHTS not found on PATH: apt-get install -y liggghts")
+    from .export import export_scene
+    binary = _binary(binary)          # before the export: no deck written for nothing
     out = Path(out)
     export_scene(load_scene(scene_path), out)
     t0 = time.perf_counter()
@@ -201,10 +208,7 @@ def run_deck(work, nproc=1, binary=None, timeout=None) -> float:
     """Run the exported deck in `work` (in.ricemill) with LIGGGHTS, under mpirun for nproc > 1;
     its output goes to work/out.liggghts. Returns the wall time (s); a failed run raises
     RuntimeError with the output's last lines."""
-    from .export import find_liggghts
-    binary = binary or find_liggghts()
-    if binary is None:
-        raise FileNotFoundError("LIGGGHTS not found on PATH: apt-get install -y liggghts")
+    binary = _binary(binary)
     work = Path(work)
     cmd = [binary, "-in", "in.ricemill", "-log", "log.liggghts", "-echo", "none"]
     if nproc > 1:
