@@ -148,16 +148,37 @@ def plan_scatter(st, pool, cbound=None) -> None:
     st.acc = pool.rows("acc", S + H, K.AC_WIDTH)
 
 
+def _spread3(v):
+    """The low 21 bits of v with two zero bits after each (bit b moves to bit 3 b)."""
+    v = v & 0x1FFFFF
+    v = (v | (v << 32)) & 0x1F00000000FFFF
+    v = (v | (v << 16)) & 0x1F0000FF0000FF
+    v = (v | (v << 8)) & 0x100F00F00F00F00F
+    v = (v | (v << 4)) & 0x10C30C30C30C30C3
+    v = (v | (v << 2)) & 0x1249249249249249
+    return v
+
+
+def morton_key(c):
+    """Z-order (Morton) index of integer cell coordinates c (N x 3, each below 2**21): cells
+    close in space get close keys in all three directions, so a run of consecutive keys is a
+    compact block, not a thin slab as in row-major order."""
+    c = np.asarray(c, np.int64)
+    return _spread3(c[:, 0]) | (_spread3(c[:, 1]) << 1) | (_spread3(c[:, 2]) << 2)
+
+
 def sort_bodies(st) -> None:
-    """Reorder bodies (and their spheres) in memory by the cell of their centre, so that
-    neighbours sit close together in every array the force kernels read (as LAMMPS' atom
-    sort). Inactive bodies go last in their old order, so factories insert the same ids."""
+    """Reorder bodies (and their spheres) in memory by the cell of their centre, in Z-order
+    (`morton_key`), so that neighbours sit close together in every array the force kernels read
+    (as LAMMPS' atom sort) and each chunk of rows of the pair kernel is a compact block of the
+    bed, with few partners in other chunks (halo rows). Inactive bodies go last in their old
+    order, so factories insert the same ids."""
     st.last_sort_step = st.step_count
     nx, ny, nz = st.nc
     c = np.floor((st.bpos - st.lo) * st.inv_h).astype(np.int64)
     c = np.clip(c, 0, np.array([nx - 1, ny - 1, nz - 1]))
-    key = (c[:, 2] * ny + c[:, 1]) * nx + c[:, 0]
-    key = np.where(st.active, key, nx * ny * nz)
+    key = morton_key(c)
+    key = np.where(st.active, key, np.iinfo(np.int64).max)
     bp = np.argsort(key, kind="stable")
     if np.array_equal(bp, np.arange(st.B)):
         return

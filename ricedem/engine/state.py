@@ -44,7 +44,7 @@ class EngineState:
         self.step_count = 0
         self.n_rebuilds = 0
         self.n_sorts = 0
-        self.last_sort_step = 0
+        self.last_sort_step = -(1 << 62)   # never sorted: the first rebuild sorts (sort_every)
         self.force_rebuild = True
         self.fac_inserted: list[int] = []
         self.last_good: dict | None = None

@@ -313,6 +313,24 @@ def _pile(sort_every=0, count=80):
                                  "domain": {"min": [-0.02, -0.02, -0.005], "max": [0.02, 0.02, 0.06]}})
 
 
+def test_morton_key_interleaves_the_cell_bits():
+    from ricedem.engine.lists import morton_key
+    rng = np.random.default_rng(3)
+    c = rng.integers(0, 1 << 21, size=(500, 3))
+    c[:3] = [[0, 0, 0], [(1 << 21) - 1] * 3, [1, 2, 4]]
+    want = np.zeros(len(c), np.int64)
+    for b in range(21):
+        for d in range(3):
+            want |= ((c[:, d] >> b) & 1) << (3 * b + d)
+    got = morton_key(c)
+    assert np.array_equal(got, want)
+    assert got[0] == 0 and got[1] == (1 << 63) - 1 and got[2] == 0b100010001
+    # a run of 512 consecutive keys of a 16^3 grid is one 8 x 8 x 8 block
+    g = np.stack(np.meshgrid(*[np.arange(16)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    first = g[np.argsort(morton_key(g))[:512]]
+    assert np.array_equal(first.max(0), [7, 7, 7])
+
+
 def test_sorted_memory_order_gives_the_same_physics(tmp_path):
     a = Simulation(_pile(0), threads=1)
     b = Simulation(_pile(40), threads=1)
