@@ -263,7 +263,7 @@ def _rebuild_walls(st, pool, cell, par) -> None:
     bw = pool.get("wall_rows", S, (st.wall_width,), np.int32)   # int32: half the memory
     be = pool.get("elem_rows", S, (st.wall_width,), np.int32)
     NB.wall_candidates(False, st.spos, st.srad, cell, st.wall_type, st.wall_geo,
-                       st.analytic_walls, tcstart, tclist, st.tri_v, st.skin,
+                       st.analytic_walls, tcstart, tclist, st.tri_v, st.tri_n, st.skin,
                        st.wstart, dummy_i, dummy_i, wc, st.tri_wall, bw, be)
     wstart = pool.double("wstart", par, S + 1)
     wstart[0] = 0
@@ -277,7 +277,7 @@ def _rebuild_walls(st, pool, cell, par) -> None:
     else:
         nb = np.zeros((0, 1), np.int32)
         NB.wall_candidates(True, st.spos, st.srad, cell, st.wall_type, st.wall_geo,
-                           st.analytic_walls, tcstart, tclist, st.tri_v, st.skin,
+                           st.analytic_walls, tcstart, tclist, st.tri_v, st.tri_n, st.skin,
                            wstart, wc_wall, wc_elem, wc, st.tri_wall, nb, nb)
     st.wall_width = scratch_width(wmax, st.wall_width)
     whist = pool.double("whist", par, E, (3,), np.float64)

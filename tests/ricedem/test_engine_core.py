@@ -313,6 +313,55 @@ def _pile(sort_every=0, count=80):
                                  "domain": {"min": [-0.02, -0.02, -0.005], "max": [0.02, 0.02, 0.06]}})
 
 
+def test_wall_candidates_are_the_triangles_within_the_skin():
+    """Every triangle of a sphere's cell within r + skin of its centre, and no other, in bin
+    order, whether the plane pre-test or the point-triangle distance decides (both passes)."""
+    from ricedem.engine import kernels as K
+    from ricedem.engine import neighbors as NB
+    rng = np.random.default_rng(5)
+    T, S = 300, 4000
+    tv = rng.uniform(0.005, 0.035, (T, 1, 3)) + rng.uniform(-0.004, 0.004, (T, 3, 3))
+    tv[:5] = tv[:1]                                 # degenerate triangles: zero normal
+    tv[1:5, 1:] = tv[1:5, :1]
+    nrm = np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0])
+    ln = np.linalg.norm(nrm, axis=1)
+    nrm = nrm / np.where(ln > 0, ln, 1.0)[:, None]
+    lo, h, n, skin = np.zeros(3), 0.003, (14, 14, 14), 0.0008
+    rad = rng.uniform(0.0008, 0.0011, S)
+    pos = tv[rng.integers(0, T, S), rng.integers(0, 3, S)] + rng.normal(0, 0.002, (S, 3))
+    pos = np.clip(pos, 1e-4, 0.0419)
+    c = np.floor((pos - lo) / h).astype(np.int64)
+    cell = (c[:, 2] * n[1] + c[:, 1]) * n[0] + c[:, 0]
+    bins = NB.bin_triangles(tv, np.arange(T, dtype=np.int64), lo, 1 / h, *n, 0.0011 + skin)
+    want, kept = [], 0
+    for s in range(S):
+        row = []
+        for t in bins[1][bins[0][cell[s]]:bins[0][cell[s] + 1]]:
+            q = K.closest_on_triangle(*pos[s], *tv[t].ravel())[:3]
+            if np.sum((pos[s] - np.array(q)) ** 2) < (rad[s] + skin) ** 2:
+                row.append(int(t))
+            elif abs(np.dot(pos[s] - tv[t, 0], nrm[t])) >= rad[s] + skin:
+                kept += 1
+        want.append(row)
+    assert sum(map(len, want)) > 1000 and kept > 1000     # both outcomes exercised
+    tri_wall = np.zeros(T, np.int64)
+    none = np.zeros(0, np.int64)
+    wt, geo = np.array([K.W_MESH], np.int64), np.zeros((1, 10))
+    counts = np.zeros(S, np.int64)
+    bw = np.full((S, 64), -1, np.int32)
+    be = np.full((S, 64), -1, np.int32)
+    NB.wall_candidates(False, pos, rad, cell, wt, geo, none, bins[0], bins[1], tv, nrm, skin,
+                       none, none, none, counts, tri_wall, bw, be)
+    start = np.concatenate([[0], np.cumsum(counts)])
+    elem, wall = np.zeros(start[-1], np.int64), np.zeros(start[-1], np.int64)
+    nb = np.zeros((0, 1), np.int32)
+    NB.wall_candidates(True, pos, rad, cell, wt, geo, none, bins[0], bins[1], tv, nrm, skin,
+                       start, wall, elem, counts, tri_wall, nb, nb)
+    for s in range(S):
+        assert elem[start[s]:start[s + 1]].tolist() == want[s]
+        assert be[s, :counts[s]].tolist() == want[s]
+
+
 def test_morton_key_interleaves_the_cell_bits():
     from ricedem.engine.lists import morton_key
     rng = np.random.default_rng(3)
