@@ -155,12 +155,19 @@ def sphere_forces(tang, cap, roll, wear, share, has_mesh, hstart, hlist, acc,
         e0 = wstart[s]
         e1 = wstart[s + 1]
         if has_mesh:
-            # pass 1: closest points on the candidate triangles
+            # pass 1: closest points on the candidate triangles. A triangle whose plane is at
+            # least r away cannot touch: e_d gets that plane distance (>= r, all that passes 2
+            # and 3 ask of a contact that is not one), and its closest point is not needed
             for e in range(e0, e1):
                 w = wc_wall[e]
                 if wall_type[w] != W_MESH:
                     continue
                 t = wc_elem[e]
+                dn = abs((px - tri_v[t, 0, 0]) * tri_n[t, 0] + (py - tri_v[t, 0, 1]) * tri_n[t, 1]
+                         + (pz - tri_v[t, 0, 2]) * tri_n[t, 2])
+                if dn >= r:
+                    e_d[e] = dn
+                    continue
                 qx, qy, qz, feat = closest_on_triangle(
                     px, py, pz, tri_v[t, 0, 0], tri_v[t, 0, 1], tri_v[t, 0, 2],
                     tri_v[t, 1, 0], tri_v[t, 1, 1], tri_v[t, 1, 2],
