@@ -168,6 +168,7 @@ class EngineState:
         d["wall_phase"] = self.wall_phase.copy()
         d["body_id"] = self.body_id.copy()
         d["last_sort_step"] = self.last_sort_step
+        d["skin_test"] = self.skin_test
         d["cbound"] = self.cbound.copy()
         return d
 
@@ -185,6 +186,9 @@ class EngineState:
             raise ValueError("neighbour lists do not match the scene")
         if len(d["tri_wear"]) != self.T:
             raise ValueError(f"state has {len(d['tri_wear'])} wall triangles, the scene {self.T}")
+        rule = str(d.get("skin_test", self.skin_test))
+        if rule not in ("relative", "largest"):
+            raise ValueError(f"state's rebuild test {rule!r} is neither 'relative' nor 'largest'")
         if "body_id" in d:
             bid = np.asarray(d["body_id"], np.int64)
             if len(bid) != self.B or not np.array_equal(np.sort(bid), np.arange(self.B)):
@@ -195,6 +199,8 @@ class EngineState:
                 inv[self.body_id] = np.arange(self.B, dtype=np.int64)
                 self.permute_bodies(inv[bid])
             self.last_sort_step = int(d.get("last_sort_step", 0))
+        if "skin_test" in d:                  # the rebuild rule decides when lists are rebuilt
+            self.skin_test = rule
         for k in CHECKPOINT_ARRAYS:
             if k not in ("ptouch", "wtouch"):
                 setattr(self, k, np.array(d[k]))

@@ -232,3 +232,24 @@ def test_a_resumed_run_takes_the_same_rebuild_decisions(tmp_path):
     c.step(3000 - n)
     assert c.n_rebuilds - rc == a.n_rebuilds - ra > 10
     assert np.array_equal(a.bpos, c.bpos) and np.array_equal(a.bvel, c.bvel)
+
+
+def test_a_checkpoint_keeps_the_rebuild_test(tmp_path):
+    """A run set to the classic rule resumes under it, not under the default."""
+    from ricedem.output.checkpoint import load_checkpoint, save_checkpoint
+    b = Simulation(_paddle_scene(tmp_path))
+    b.skin_test = "largest"
+    b.step(50)
+    save_checkpoint(b, tmp_path / "ck.npz")
+    c = Simulation(_paddle_scene(tmp_path))
+    assert c.skin_test == "relative"
+    load_checkpoint(c, tmp_path / "ck.npz")
+    assert c.skin_test == "largest"
+    with np.load(tmp_path / "ck.npz") as z:
+        d = {k: z[k] for k in z.files}
+    d["skin_test"] = np.array("smallest")
+    np.savez(tmp_path / "bad.npz", **d)
+    e = Simulation(_paddle_scene(tmp_path))
+    with pytest.raises(ValueError, match="state's rebuild test 'smallest' is neither 'relative' nor 'largest'"):
+        load_checkpoint(e, tmp_path / "bad.npz")
+    assert e.step_count == 0 and e.skin_test == "relative"     # nothing of the bad state taken
