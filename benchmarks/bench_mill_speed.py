@@ -8,12 +8,17 @@ rebuild and the share of the wall time spent in contact sampling (the observer's
 Variants: --skin (m, the scene's simulation.skin) and --sample-every (steps between samples).
 
     python benchmarks/bench_mill_speed.py --threads 2 [--skin 0.8e-3 1.2e-3] [--sample-every 10 40]
-        [--steps 2000] [--no-drum] [--json out.json]
+        [--steps 2000] [--repeat N] [--no-drum] [--json out.json]
+
+--repeat N runs the whole sequence (mill variants, then the drum) N times in the process and
+prints each repeat's mill / drum ratio and their median: the machine's speed drifts from
+minute to minute, and a ratio of neighbouring runs is what can be quoted.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import tempfile
 import time
@@ -73,27 +78,38 @@ def main(argv=None):
     ap.add_argument("--drum-steps", type=int, default=1000)
     ap.add_argument("--drum-settle", type=int, default=4000)
     ap.add_argument("--no-drum", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1, help="times to run the whole sequence")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for skin in a.skin:
-            for se in a.sample_every:
-                rows.append(mill_variant(a.threads, a.steps, a.spinup, skin, se, tmp))
-                print(json.dumps(rows[-1]), file=sys.stderr)
-        if not a.no_drum:
-            rows.append(drum(a.threads, a.drum_steps, 1000, a.drum_settle, tmp))
-    d = next((r for r in rows if r["scene"].startswith("drum")), None)
+        for rep in range(a.repeat):
+            for skin in a.skin:
+                for se in a.sample_every:
+                    rows.append(mill_variant(a.threads, a.steps, a.spinup, skin, se, tmp) | {"repeat": rep})
+                    print(json.dumps(rows[-1]), file=sys.stderr)
+            if not a.no_drum:
+                rows.append(drum(a.threads, a.drum_steps, 1000, a.drum_settle, tmp) | {"repeat": rep})
+    drums = {r["repeat"]: r for r in rows if r["scene"].startswith("drum")}
     print(f"CPU: {cpu_name()}, {a.threads} thread(s)")
-    print(f"{'scene':22} {'skin mm':>8} {'sample':>6} {'sphere-steps/s':>15} {'steps/rebuild':>13} "
-          f"{'sampling':>8} {'vs drum':>7}")
+    print(f"{'scene':22} {'repeat':>6} {'skin mm':>8} {'sample':>6} {'sphere-steps/s':>15} "
+          f"{'steps/rebuild':>13} {'sampling':>8} {'vs drum':>7}")
+    ratios = []
     for r in rows:
+        d = drums.get(r["repeat"])
         skin = f"{r['skin_m'] * 1e3:.2f}" if "skin_m" in r else ""
         se = str(r.get("sample_every", ""))
         spr = f"{r['steps_per_rebuild']:.1f}" if "steps_per_rebuild" in r else ""
         sh = f"{100 * r['sampling_share']:.1f} %" if "sampling_share" in r else ""
         vs = f"{r['sphere_steps_per_s'] / d['sphere_steps_per_s']:.2f}" if d else ""
-        print(f"{r['scene']:22} {skin:>8} {se:>6} {r['sphere_steps_per_s']:15.3g} {spr:>13} {sh:>8} {vs:>7}")
+        if d and r is not d:
+            r["vs_drum"] = r["sphere_steps_per_s"] / d["sphere_steps_per_s"]
+            ratios.append(r["vs_drum"])
+        print(f"{r['scene']:22} {r['repeat']:>6} {skin:>8} {se:>6} {r['sphere_steps_per_s']:15.3g} "
+              f"{spr:>13} {sh:>8} {vs:>7}")
+    if len(ratios) > 1:
+        print("mill / drum: " + ", ".join(f"{x:.2f}" for x in ratios) +
+              f"; median {statistics.median(ratios):.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps({"cpu": cpu_name(), "rows": rows}, indent=1))
 
