@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .kernels.wall import plane_distance
+
 W_PLANE, W_CYL, W_MESH = 0, 1, 2
 
 
@@ -507,9 +509,7 @@ def wall_candidates(fill, spos, srad, cell, wall_type, wall_geo, analytic_walls,
             cut = r + skin
             for q in range(tcstart[c], tcstart[c + 1]):
                 t = tclist[q]
-                dn = ((px - tri_v[t, 0, 0]) * tri_n[t, 0] + (py - tri_v[t, 0, 1]) * tri_n[t, 1]
-                      + (pz - tri_v[t, 0, 2]) * tri_n[t, 2])
-                if abs(dn) >= cut:
+                if abs(plane_distance(px, py, pz, tri_v, tri_n, t)) >= cut:
                     continue
                 if _tri_dist2(px, py, pz, tri_v, t) < cut * cut:
                     if fill:

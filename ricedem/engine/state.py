@@ -199,8 +199,7 @@ class EngineState:
                 inv[self.body_id] = np.arange(self.B, dtype=np.int64)
                 self.permute_bodies(inv[bid])
             self.last_sort_step = int(d.get("last_sort_step", 0))
-        if "skin_test" in d:                  # the rebuild rule decides when lists are rebuilt
-            self.skin_test = rule
+        self.skin_test = rule                 # the rebuild rule decides when lists are rebuilt
         for k in CHECKPOINT_ARRAYS:
             if k not in ("ptouch", "wtouch"):
                 setattr(self, k, np.array(d[k]))

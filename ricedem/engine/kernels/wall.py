@@ -62,6 +62,14 @@ def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @njit(inline="always", cache=True)
+def plane_distance(px, py, pz, tri_v, tri_n, t):
+    """Signed distance of P from the plane of triangle t (unit normal tri_n[t]; 0 for a
+    degenerate triangle, whose normal is zero). |it| is at most the distance to the triangle."""
+    return ((px - tri_v[t, 0, 0]) * tri_n[t, 0] + (py - tri_v[t, 0, 1]) * tri_n[t, 1]
+            + (pz - tri_v[t, 0, 2]) * tri_n[t, 2])
+
+
+@njit(inline="always", cache=True)
 def _feature_in(t, feat, tri_vid, tq):
     """True if triangle tq contains the vertices of feature `feat` of triangle t."""
     a = tri_vid[t, 0]
@@ -163,8 +171,7 @@ def sphere_forces(tang, cap, roll, wear, share, has_mesh, hstart, hlist, acc,
                 if wall_type[w] != W_MESH:
                     continue
                 t = wc_elem[e]
-                dn = abs((px - tri_v[t, 0, 0]) * tri_n[t, 0] + (py - tri_v[t, 0, 1]) * tri_n[t, 1]
-                         + (pz - tri_v[t, 0, 2]) * tri_n[t, 2])
+                dn = abs(plane_distance(px, py, pz, tri_v, tri_n, t))
                 if dn >= r:
                     e_d[e] = dn
                     continue
@@ -197,8 +204,7 @@ def sphere_forces(tang, cap, roll, wear, share, has_mesh, hstart, hlist, acc,
                 keep = d < r
                 if keep and feat == 0:
                     # signed distance to the face plane; remember the side a contact starts on
-                    sd = ((px - tri_v[t, 0, 0]) * tri_n[t, 0] + (py - tri_v[t, 0, 1]) * tri_n[t, 1]
-                          + (pz - tri_v[t, 0, 2]) * tri_n[t, 2])
+                    sd = plane_distance(px, py, pz, tri_v, tri_n, t)
                     sgn = wside[e]
                     if sgn == 0:
                         sgn = 1 if sd >= 0.0 else -1
