@@ -37,7 +37,8 @@ import numpy as np  # noqa: E402
 NB_PARTS = ("scan_pairs", "wall_candidates", "scatter_plan", "row_work", "transpose", "transfer_pairs",
             "transfer_walls", "bin_triangles", "merge_bins", "cell_sort", "gather_sorted", "compact_rows",
             "compact_rows2", "chunk_bounds")
-PARTS = ("first_half", "walls", "rebuild", "pair_forces", "sphere_forces", "second_half", "sampling")
+PARTS = ("first_half", "walls", "rebuild_test", "rebuild", "pair_forces", "sphere_forces", "second_half",
+         "sampling")
 
 
 def timed_into(spent: dict, name: str, fn, on: list):
@@ -93,12 +94,17 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0, skin_test
     attribution = [0.0]
 
     def need_rebuild(st):
+        t0 = time.perf_counter()
         r = need(st)
+        if on[0]:
+            spent["rebuild_test"] += time.perf_counter() - t0
         if r and on[0] and not st.force_rebuild:
             t0 = time.perf_counter()
             d = math.sqrt(st.dmax2)
             if st.skin_test == "relative":        # which bound used up the skin (time not counted)
                 by_spheres = lists.relative_bound(st, d, pairs=True, walls=False) > st.skin
+            elif st.skin_test == "touch":         # 1: a pair touched, 2: a wall element; 0: a bound
+                by_spheres = st.touch_result != 2
             else:
                 by_spheres = 2.0 * d > st.skin
             triggers.append((by_spheres, d, wall_disp(st) if st.moving_walls else 0.0))
@@ -152,7 +158,7 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--spinup", type=int, default=300)
     ap.add_argument("--chunksize", type=int, default=0)
-    ap.add_argument("--skin-test", nargs="+", default=["relative"], choices=["relative", "largest"],
+    ap.add_argument("--skin-test", nargs="+", default=["touch"], choices=["touch", "relative", "largest"],
                     help="rebuild tests to run (each with every thread count)")
     ap.add_argument("--json", default=None)
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)

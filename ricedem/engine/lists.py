@@ -14,11 +14,18 @@ import numpy as np
 from . import kernels as K
 from . import neighbors as NB
 from . import skin as SK
+from . import touch as TC
 from .walls import mesh_frames, wall_disp
 
 # side of the cubes of the relative-displacement bound, in list cells (2 rmax + skin): above 1,
 # so that spheres of cubes further apart than adjacent were more than the skin apart
 SKIN_CUBE = 1.5
+# rule "touch": the sphere pairs its search may look at, per sphere of the scene, split evenly
+# over the cubes that need a search (past it the lists are rebuilt): about what a rebuild's pair
+# scan looks at (the warm-fast mill: 49 candidates per sphere), so a search never costs much
+# more than the rebuild it saves
+TOUCH_BUDGET = 50
+TOUCH_FAR = -1           # st.touch_result when a bound of touch_rebuild called the rebuild
 _NO_FRAMES = np.zeros((0, SK.FRAME_WIDTH))
 _SHAVE = 1.0 - 1e-9       # thresholds shaved: a sphere just at one is still counted
 
@@ -40,9 +47,82 @@ def need_rebuild(st) -> bool:
     walls_ok = (not st.W or dmax <= st.skin) and (not st.moving_walls or dmax + wall_disp(st) <= st.skin)
     if pairs_ok and walls_ok:
         return False
+    if st.skin_test == "touch":
+        return touch_rebuild(st, dmax, not pairs_ok, not walls_ok)
     if st.skin_test != "relative":
         return True
     return relative_bound(st, dmax, not pairs_ok, not walls_ok) > st.skin
+
+
+def touch_rebuild(st, dmax: float, pairs: bool = True, walls: bool = True) -> bool:
+    """The rule "touch" of `need_rebuild` (touch.py): rebuild when a sphere pair or a (sphere,
+    wall element) missing from the lists touches now, when its search would cost more than
+    TOUCH_BUDGET pairs per sphere, or when a bound that it relies on no longer holds (moving
+    planes and cylinders: their displacement plus the sphere's within the skin; sphere pairs:
+    2 (rmax + max |d|) below a cube's side). `pairs` / `walls`: which the quick test left open.
+    The result code is kept in st.touch_result (touch.NONE, PAIR, WALL, NOT_FINITE, BUDGET;
+    FAR for a bound)."""
+    st.touch_result = TOUCH_FAR
+    frames = _NO_FRAMES
+    static = False
+    if walls:
+        if st.moving_walls:
+            if any(st.wall_type[i] != 2 for i in st.moving_idx):     # moving planes, cylinders
+                if dmax + wall_disp(st, meshes=False) > st.skin:
+                    return True
+            frames = mesh_frames(st, st.skin * _SHAVE)
+        static = st.W > len(st.moving_idx) and dmax > st.skin * _SHAVE
+    side = SKIN_CUBE * st.h
+    if pairs and 2.0 * (st.rmax + dmax) >= side * _SHAVE:
+        return True
+    if not pairs and not len(frames) and not static:
+        st.touch_result = TC.NONE
+        return False
+    if st.skin_cubes is None:                  # reset by every rebuild and restore
+        st.skin_cubes = _skin_cubes(st, side)
+    n, cube, slot, occ = st.skin_cubes[:4]
+    start, members, box, fast, res = st.skin_cubes[7:]
+    inf = math.inf
+    slow = max(st.skin - dmax, 0.0) * _SHAVE
+    sp2 = (slow * slow if slow > 0.0 else -1.0) if pairs else inf
+    hs2 = (0.5 * st.skin * TC.SHAVE) ** 2
+    sk2 = (st.skin * TC.SHAVE) ** 2
+    thr2 = min(sp2, sk2 if static else inf)
+    for t in frames[:, 31]:
+        thr2 = min(thr2, t * t if t > 0.0 else -1.0)
+    sb_start, sb_list = _static_bins(st)
+    mb_start, mb_list = _reference_bins(st)
+    gx, gy, gz = st.nc
+    code, n_fast = TC.cube_pass(st.spos, st.sref, st.disp2, st.srad, start, members, thr2, sp2, hs2, sk2,
+                                static, st.lo, st.inv_h, gx, gy, gz, sb_start, sb_list, st.analytic_walls,
+                                st.wall_type, st.wall_geo, frames, mb_start, mb_list, st.tri_v, st.tri_n,
+                                st.tri_wall, st.wstart, st.wc_wall, st.wc_elem, box, fast, res)
+    if code == TC.NONE and n_fast:
+        code = TC.pair_pass(st.spos, st.sref, st.disp2, st.srad, st.sbody, start, members, occ, slot, n[0],
+                            n[1], n[2], sp2, hs2, sk2, box, fast, st.pstart, st.pj,
+                            int(TOUCH_BUDGET * st.S) // n_fast, res)
+    st.touch_result = code
+    return code != TC.NONE
+
+
+def _static_bins(st) -> tuple:
+    """Cell -> triangle lists of the static meshes (binned once, margin rmax + skin)."""
+    if st.static_bins is None:
+        nx, ny, nz = st.nc
+        st.static_bins = NB.bin_triangles(st.tri_v, st.tri_static, st.lo, st.inv_h, nx, ny, nz,
+                                          st.rmax + st.skin)
+    return st.static_bins
+
+
+def _reference_bins(st) -> tuple:
+    """Cell -> triangle lists of the moving meshes at their reference placement (tri_v0),
+    binned once with a margin of rmax, for the rule "touch": a sphere touching a moving
+    triangle lies, taken into the mesh's reference placement, in a cell it is binned to."""
+    if st.reference_bins is None:
+        nx, ny, nz = st.nc
+        st.reference_bins = NB.bin_triangles(st.tri_v0, st.tri_moving, st.lo, st.inv_h, nx, ny, nz,
+                                             st.rmax * TC.MARGIN)
+    return st.reference_bins
 
 
 def relative_bound(st, dmax: float, pairs: bool = True, walls: bool = True) -> float:
@@ -67,7 +147,7 @@ def relative_bound(st, dmax: float, pairs: bool = True, walls: bool = True) -> f
         return b
     if st.skin_cubes is None:                  # reset by every rebuild and restore
         st.skin_cubes = _skin_cubes(st, side)
-    n, cube, slot, occ, box, fast, touched = st.skin_cubes
+    n, cube, slot, occ, box, fast, touched = st.skin_cubes[:7]
     slow = max(st.skin - dmax, 0.0) * _SHAVE if pairs else -1.0      # -1: no pair bound
     bp, bf = SK.bounds(st.spos, st.sref, st.disp2, cube, slot, occ, n[0], n[1], n[2], slow,
                        0.5 * st.skin * _SHAVE, frames, box, fast, touched)
@@ -87,7 +167,13 @@ def _skin_cubes(st, side: float) -> tuple:
     box[:, :3] = np.inf
     box[:, 3:] = -np.inf
     fast = pool.get("skin_fast", n_occ, (), np.int8, fill=0)
-    return n, cube, slot, occ[:n_occ], box, fast, pool.get("skin_touched", n_occ, (), np.int64)
+    start = pool.get("skin_start", n_occ + 1, (), np.int64)
+    members = pool.get("skin_members", st.S, (), np.int64)
+    TC.cube_members(cube, slot, n_occ, start, members)
+    # the rule "touch" has boxes of its own (touch.cube_pass fills them whole at every call)
+    return (n, cube, slot, occ[:n_occ], box, fast, pool.get("skin_touched", n_occ, (), np.int64), start,
+            members, pool.get("touch_box", n_occ, (6,)), pool.get("touch_fast", n_occ, (), np.int8),
+            pool.get("touch_res", n_occ, (), np.int64))
 
 
 def scratch_width(seen: int, width: int) -> int:
@@ -247,14 +333,12 @@ def _rebuild_walls(st, pool, cell, par) -> None:
     nx, ny, nz = st.nc
     if st.T:
         # static meshes are binned once; moving ones at every rebuild
-        mg = st.rmax + st.skin
-        if st.static_bins is None:
-            st.static_bins = NB.bin_triangles(st.tri_v, st.tri_static, st.lo, st.inv_h, nx, ny, nz, mg)
+        static_bins = _static_bins(st)
         if len(st.tri_moving):
-            mb = NB.bin_triangles(st.tri_v, st.tri_moving, st.lo, st.inv_h, nx, ny, nz, mg)
-            tcstart, tclist = NB.merge_bins(st.static_bins[0], st.static_bins[1], mb[0], mb[1])
+            mb = NB.bin_triangles(st.tri_v, st.tri_moving, st.lo, st.inv_h, nx, ny, nz, st.rmax + st.skin)
+            tcstart, tclist = NB.merge_bins(static_bins[0], static_bins[1], mb[0], mb[1])
         else:
-            tcstart, tclist = st.static_bins
+            tcstart, tclist = static_bins
     else:
         tcstart = np.zeros(nx * ny * nz + 1, np.int64)
         tclist = np.zeros(0, np.int64)

@@ -452,7 +452,10 @@ def _tri_dist2(px, py, pz, tri_v, t):
 
 
 @njit(inline="always", cache=True)
-def _near_analytic(px, py, pz, r, skin, wt, geo):
+def near_analytic(px, py, pz, r, skin, wt, geo):
+    """True if the centre p of a sphere of radius r is within r + skin of analytic wall geo
+    (W_PLANE: signed distance below r + skin, so behind the plane too; W_CYL: the mantle, on
+    the side the wall faces, with the centre within skin of its axial extent)."""
     if wt == W_PLANE:
         d = (px - geo[0]) * geo[3] + (py - geo[1]) * geo[4] + (pz - geo[2]) * geo[5]
         return d < r + skin
@@ -497,7 +500,7 @@ def wall_candidates(fill, spos, srad, cell, wall_type, wall_geo, analytic_walls,
             r = srad[s]
             for q in range(analytic_walls.shape[0]):
                 w = analytic_walls[q]
-                if _near_analytic(px, py, pz, r, skin, wall_type[w], wall_geo[w]):
+                if near_analytic(px, py, pz, r, skin, wall_type[w], wall_geo[w]):
                     if fill:
                         wc_wall[k] = w
                         wc_elem[k] = 0

@@ -20,6 +20,8 @@ BODY_ARRAYS = ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "bmass", "bi
 # per-sphere arrays that follow their body
 SPHERE_ARRAYS = ("srad", "soff", "smat", "spos", "svel", "sref", "disp2", "sF", "sT", "sovl", "reset")
 # what a checkpoint holds besides the scalars of `snapshot`
+# lists.need_rebuild's rules (docs/engine_api.md, "When the neighbour lists are rebuilt")
+SKIN_TESTS = ("touch", "relative", "largest")
 CHECKPOINT_ARRAYS = ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "active", "spos", "svel",
                      "sref", "disp2", "pstart", "pi", "pj", "phist", "wstart",
                      "wc_wall", "wc_elem", "whist", "wside", "wear_pp_s", "wear_pw_s", "tri_wear",
@@ -58,7 +60,7 @@ class EngineState:
         self.sbody = _I0
         self.wear_pp_s = _f(0)
         self.dmax2 = 0.0               # max of disp2, returned by first_half each step
-        self.skin_test = "relative"    # lists.need_rebuild: "relative" bounds or "largest" only
+        self.skin_test = "touch"       # lists.need_rebuild's rule, one of SKIN_TESTS
         self.skin_cubes = None         # lists._skin_cubes of the current lists, made when first needed
         self.rmax = self.rmin = 1.0
         # domain and cells (Simulation.setup_domain)
@@ -82,6 +84,8 @@ class EngineState:
         self.has_mesh = False
         self.mesh_placed = False
         self.static_bins = None
+        self.reference_bins = None     # lists._reference_bins: moving meshes at tri_v0, for "touch"
+        self.touch_result = 0          # the last skin.touch_test result (for benchmarks)
         self.moving_idx: list[int] = []
         self.moving_walls = False
         self.analytic_walls = _I0
@@ -187,8 +191,8 @@ class EngineState:
         if len(d["tri_wear"]) != self.T:
             raise ValueError(f"state has {len(d['tri_wear'])} wall triangles, the scene {self.T}")
         rule = str(d.get("skin_test", self.skin_test))
-        if rule not in ("relative", "largest"):
-            raise ValueError(f"state's rebuild test {rule!r} is neither 'relative' nor 'largest'")
+        if rule not in SKIN_TESTS:
+            raise ValueError(f"state's rebuild test {rule!r} is not one of {', '.join(SKIN_TESTS)}")
         if "body_id" in d:
             bid = np.asarray(d["body_id"], np.int64)
             if len(bid) != self.B or not np.array_equal(np.sort(bid), np.arange(self.B)):

@@ -101,6 +101,7 @@ def build_walls(st, walls: list[dict], fname: str, midx: dict) -> None:
     st.tri_moving = np.nonzero(moving[st.tri_wall])[0].astype(np.int64)
     st.tri_static = np.nonzero(~moving[st.tri_wall])[0].astype(np.int64)
     st.static_bins = None
+    st.reference_bins = None
     st.moving_idx = [i for i, w in enumerate(walls) if w["motion"]]
     st.tri_wear = np.zeros(ntri)
     st.has_mesh = ntri > 0
