@@ -540,3 +540,29 @@ def testaxial_torque_of_wall_forces_is_r_cross_minus_f():
     tq = cs.axial_torque(np.array([0, 1]), pts, f_on_grain)
     # shaft: r x (-F) . z = 0.01 * (-2) = -0.02 N m; ribs: (0, 0.02) x (-1, 0) . z = 0.02 N m
     assert tq.tolist() == pytest.approx([-0.02, 0.02, 0.0])
+
+
+@pytest.mark.parametrize("half_angle", [0.0005, 0.0199, 0.0201, 0.1])
+def test_a_clump_spinning_about_a_principal_axis_turns_by_omega_t(half_angle):
+    """A two-sphere clump spinning about a principal axis keeps its spin, and its orientation
+    turns by |omega| t, both where the integration takes cos and sin of the half angle per step
+    from their series (below 0.02) and where it calls them (the quaternion rotation of
+    kernels/integrate.py)."""
+    dt = 1e-5
+    w = 2.0 * half_angle / dt
+    tpl = [{"name": "pair", "type": "spheres", "spheres": [[-0.002, 0, 0, 0.001], [0.002, 0, 0, 0.001]]}]
+    part = {"material": "rice", "template": "pair", "position": [0, 0, 0], "velocity": [0, 0, 0],
+            "angular_velocity": [0, 0, w]}
+    sim = Simulation(make_scene([part], [], gravity=(0, 0, 0), dt=dt, templates=tpl,
+                                extra_sim={"domain": {"min": [-0.01] * 3, "max": [0.01] * 3}}))
+    q0 = sim.bquat[0].copy()
+    n = 300
+    sim.step(n)
+    q = sim.bquat[0]
+    # relative rotation q q0^-1 (w, x, y, z): its angle about z
+    rw = q[0] * q0[0] + q[1] * q0[1] + q[2] * q0[2] + q[3] * q0[3]
+    rz = -q[0] * q0[3] + q[3] * q0[0] - q[1] * q0[2] + q[2] * q0[1]
+    turned = 2.0 * math.atan2(rz, rw)
+    want = math.remainder(w * n * dt, 2 * math.pi)
+    assert abs(math.remainder(turned - want, 2 * math.pi)) < 1e-11 * max(1.0, abs(w * n * dt))
+    assert np.allclose(sim.bomega[0], [0, 0, w], rtol=1e-12, atol=1e-9)

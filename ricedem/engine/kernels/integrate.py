@@ -25,13 +25,21 @@ def _omega_world(q0, q1, q2, q3, Lx, Ly, Lz, i0, i1, i2):
 
 @njit(inline="always", cache=True)
 def _qrot(q0, q1, q2, q3, wx, wy, wz, h):
-    """exp(omega h) (x) q : rotate q by the world angular velocity omega over time h."""
-    w = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if w * h < 1e-300:
-        return q0, q1, q2, q3
-    a = 0.5 * w * h
-    c = math.cos(a)
-    s = math.sin(a) / w
+    """exp(omega h) (x) q : rotate q by the world angular velocity omega over time h. For a
+    half angle a = |omega| h / 2 below 0.02 (a grain at 1300 rad/s and dt = 3e-5 s), cos a and
+    sin(a) / |omega| come from their series to a^8, whose remainder (a^10 / 10!) is below 1e-23
+    of the result, instead of from cos and sin: the same numbers to the last bit or one ulp, and
+    no square root or library call."""
+    w2 = wx * wx + wy * wy + wz * wz
+    a2 = 0.25 * w2 * h * h
+    if a2 < 4e-4:
+        c = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 * (1.0 / 40320.0))))
+        s = 0.5 * h * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 * (1.0 / 362880.0)))))
+    else:
+        w = math.sqrt(w2)
+        a = 0.5 * w * h
+        c = math.cos(a)
+        s = math.sin(a) / w
     p0 = c
     p1 = s * wx
     p2 = s * wy
