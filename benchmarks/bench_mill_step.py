@@ -1,7 +1,7 @@
 """Where a mill step goes: the `warm-fast` mill's step split into its parts, per thread count.
 
     python benchmarks/bench_mill_step.py [--threads 1 2] [--steps 1000] [--spinup 300]
-        [--chunksize N] [--skin-test largest relative] [--json out.json]
+        [--chunksize N] [--skin-test touch relative largest] [--json out.json]
 
 Wraps the engine's parts with timers (the kernels through `ricedem.engine.kernels.call`, the
 wall placement, the neighbour-list rebuild and the observer's contact sampling) and runs the
@@ -14,9 +14,11 @@ static blocks; N > 0: chunks of N iterations handed out as threads come free).
 Also printed: the rebuild's own parts in ms per rebuild (timers around the functions of
 `ricedem.engine.neighbors`), and what called the rebuilds (the sphere pairs or the walls: under
 `--skin-test largest` 2 x the largest displacement beyond the skin or not, under `relative` the
-pair bound of `ricedem.engine.skin` beyond it or not), with the mean displacements at the
-rebuild and the sphere speeds at the end. `--skin-test largest relative` runs both rebuild
-tests (the classic "half the skin" rule and the engine's default) at each thread count.
+pair bound of `ricedem.engine.skin` beyond it or not, under `touch` a wall element that touched
+or else the pairs: one that touched, the search budget or the cube bound), with the mean
+displacements at the rebuild and the sphere speeds at the end. The row "rebuild_test" is the
+rule's own time (`lists.need_rebuild`). `--skin-test relative touch` runs both rules (the
+relative bound and the engine's default, docs/engine_api.md) at each thread count.
 """
 from __future__ import annotations
 
@@ -37,6 +39,10 @@ import numpy as np  # noqa: E402
 NB_PARTS = ("scan_pairs", "wall_candidates", "scatter_plan", "row_work", "transpose", "transfer_pairs",
             "transfer_walls", "bin_triangles", "merge_bins", "cell_sort", "gather_sorted", "compact_rows",
             "compact_rows2", "chunk_bounds")
+RULE_PARTS = ("cube_map", "cube_members", "bounds", "cube_pass", "pair_pass", "mesh_frames")
+# what called a rebuild under the rule "touch" (st.touch_result; -1: lists.TOUCH_FAR)
+TOUCH_NAMES = {-1: "cube side", 1: "a touching pair", 2: "a touching wall element", 3: "not finite",
+               4: "search budget"}
 PARTS = ("first_half", "walls", "rebuild_test", "rebuild", "pair_forces", "sphere_forces", "second_half",
          "sampling")
 
@@ -88,6 +94,13 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0, skin_test
     nb_spent = dict.fromkeys(NB_PARTS, 0.0)
     for name in NB_PARTS:
         setattr(NB, name, timed_into(nb_spent, name, getattr(NB, name), on))
+    from ricedem.engine import skin as SK
+    from ricedem.engine import touch as TC
+    rule_spent = dict.fromkeys(RULE_PARTS, 0.0)
+    for mod, name in ((TC, "cube_pass"), (TC, "pair_pass"), (TC, "cube_members"), (SK, "cube_map"),
+                      (SK, "bounds"), (lists, "mesh_frames")):
+        setattr(mod, name, timed_into(rule_spent, name, getattr(mod, name), on))
+    touch_codes = {}
     triggers = []
     need = lists.need_rebuild
 
@@ -104,7 +117,9 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0, skin_test
             if st.skin_test == "relative":        # which bound used up the skin (time not counted)
                 by_spheres = lists.relative_bound(st, d, pairs=True, walls=False) > st.skin
             elif st.skin_test == "touch":         # 1: a pair touched, 2: a wall element; 0: a bound
-                by_spheres = st.touch_result != 2
+                by_spheres = st.touch_result != TC.WALL
+                name = TOUCH_NAMES.get(st.touch_result, str(st.touch_result))
+                touch_codes[name] = touch_codes.get(name, 0) + 1
             else:
                 by_spheres = 2.0 * d > st.skin
             triggers.append((by_spheres, d, wall_disp(st) if st.moving_walls else 0.0))
@@ -136,6 +151,8 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0, skin_test
     speed = np.linalg.norm(sim.svel, axis=1)
     trig = np.array(triggers, float).reshape(-1, 3)
     rebuild = {"ms_per_rebuild": {k: 1e3 * v / nr for k, v in nb_spent.items()},
+               "rule_ms_per_step": {k: 1e3 * v / steps for k, v in rule_spent.items()},
+               "touch_results": touch_codes,
                "by_spheres": int(trig[:, 0].sum()), "by_walls": int(len(trig) - trig[:, 0].sum()),
                "sphere_disp_mean_m": float(trig[:, 1].mean()) if len(trig) else None,
                "wall_disp_mean_m": float(trig[:, 2].mean()) if len(trig) else None,
@@ -190,6 +207,14 @@ def main(argv=None):
     print(f"{'part':<15}" + "".join(f"{label(r) + ' ms':>12}" for r in rows))
     for k in NB_PARTS:
         print(f"{k:<15}" + "".join(f"{r['rebuild']['ms_per_rebuild'][k]:>12.3f}" for r in rows))
+    print(f"\nthe rebuild rule's parts, ms per step")
+    print(f"{'part':<15}" + "".join(f"{label(r) + ' ms':>12}" for r in rows))
+    for k in RULE_PARTS:
+        print(f"{k:<15}" + "".join(f"{r['rebuild']['rule_ms_per_step'][k]:>12.3f}" for r in rows))
+    for r in rows:
+        if r["rebuild"]["touch_results"]:
+            print(f"{label(r)}: rebuilds called by " + ", ".join(f"{k} {v}" for k, v in
+                                                                r["rebuild"]["touch_results"].items()))
     for r in rows:
         b = r["rebuild"]
         sd, wd = b["sphere_disp_mean_m"], b["wall_disp_mean_m"]

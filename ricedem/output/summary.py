@@ -6,7 +6,8 @@ from ricemill.version import package_version
 
 def run_summary(sim) -> dict:
     """Scene, time step, steps, simulated and wall time, throughput, sizes, effects, Rayleigh
-    ratio, list rebuilds, contacts and threads of a Simulation."""
+    ratio, list rebuilds and the rule that called them (docs/engine_api.md), contacts and
+    threads of a Simulation."""
     pss = sim.n_active * sim.step_count / sim.wall_clock if sim.wall_clock > 0 else 0.0
     return {"format_version": 1, "ricemill_version": package_version(), "scene": sim.scene.name,
             "dt": sim.dt, "steps": sim.step_count, "simulated_s": sim.t,
@@ -14,6 +15,7 @@ def run_summary(sim) -> dict:
             "n_particles": sim.n_active, "n_spheres": sim.n_spheres_active,
             "effects": sim.effects, "rayleigh_time_s": sim.t_rayleigh,
             "dt_over_rayleigh": sim.dt / sim.t_rayleigh, "neighbour_rebuilds": sim.n_rebuilds,
+            "neighbour_rule": sim.skin_test,
             "n_contacts": sim.n_contacts(), "threads": sim.threads,
             "initial_state": _initial(sim.initial_state_meta)}
 

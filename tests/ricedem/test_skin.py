@@ -465,3 +465,11 @@ def test_touch_rule_with_a_displacement_that_is_not_finite():
     _displace(sim, d)
     assert lists.need_rebuild(sim) is True
     assert sim.touch_result in (TC.NOT_FINITE, lists.TOUCH_FAR)
+
+
+def test_the_run_summary_names_the_rule():
+    from ricedem.output.summary import run_summary
+    sim = Simulation(_bed(n=2))
+    assert run_summary(sim)["neighbour_rule"] == "touch"
+    sim.skin_test = "largest"
+    assert run_summary(sim)["neighbour_rule"] == "largest"
