@@ -56,7 +56,7 @@ def cube_members(cube, slot, n_occ, start, members):
             fill[q] += 1
 
 
-@njit(inline="always", cache=True)
+@njit(cache=True)
 def _unlisted_triangle(s, px, py, pz, r, c, tcstart, tclist, tri_v, tri_n, tri_wall, wstart, wc_wall,
                        wc_elem):
     """True if sphere s (centre p, radius r) touches a triangle binned to cell c that is not
@@ -85,7 +85,7 @@ def _unlisted_triangle(s, px, py, pz, r, c, tcstart, tclist, tri_v, tri_n, tri_w
     return False
 
 
-@njit(inline="always", cache=True)
+@njit(cache=True)
 def _unlisted_analytic(s, px, py, pz, r, analytic, wall_type, wall_geo, wstart, wc_wall):
     for k in range(analytic.shape[0]):
         w = analytic[k]
