@@ -105,6 +105,29 @@ def touch_rebuild(st, dmax: float, pairs: bool = True, walls: bool = True) -> bo
     return code != TC.NONE
 
 
+def compile_touch(st) -> None:
+    """Compile (or load) the kernels of the rule "touch" now, by calling them on the current
+    lists with thresholds that make them look at nothing: with an empty Numba cache the
+    engine does this while its helper process compiles the force kernels (warmup.py), instead
+    of a few steps later while nothing else compiles. Changes no state the rule reads (its
+    cubes are those it would make for these lists)."""
+    if st.skin_cubes is None:
+        st.skin_cubes = _skin_cubes(st, SKIN_CUBE * st.h)
+    n, cube, slot, occ = st.skin_cubes[:4]
+    start, members, box, fast, res = st.skin_cubes[7:]
+    inf = math.inf
+    sb_start, sb_list = _static_bins(st)
+    mb_start, mb_list = _reference_bins(st)
+    gx, gy, gz = st.nc
+    TC.cube_pass(st.spos, st.sref, st.disp2, st.srad, start, members, inf, inf, inf, inf, False, st.lo,
+                 st.inv_h, gx, gy, gz, sb_start, sb_list, st.analytic_walls, st.wall_type, st.wall_geo,
+                 _NO_FRAMES, mb_start, mb_list, st.tri_v, st.tri_n, st.tri_wall, st.wstart, st.wc_wall,
+                 st.wc_elem, box, fast, res)
+    fast[:] = 0
+    TC.pair_pass(st.spos, st.sref, st.disp2, st.srad, st.sbody, start, members, occ, slot, n[0], n[1], n[2],
+                 inf, inf, inf, box, fast, st.pstart, st.pj, 0, res)
+
+
 def _static_bins(st) -> tuple:
     """Cell -> triangle lists of the static meshes (binned once, margin rmax + skin)."""
     if st.static_bins is None:

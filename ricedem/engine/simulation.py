@@ -198,6 +198,8 @@ class Simulation(EngineState):
         dt = self.dt
         fl = self.flags
         if self.compile_helper is not None:
+            if self.skin_test == "touch":
+                lists.compile_touch(self)       # while the helper compiles the force kernels
             self.compile_helper.wait()
             self.compile_helper = None
         pshare, wshare = self.share_factors() if fl.share else (self.no_share, self.no_share)

@@ -290,8 +290,8 @@ def pair_pass(spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny,
     """res[a] = _cube_pairs(a) for every cube with fast[a] (the others untouched). Returns PAIR
     if a cube found one, else the largest of their results."""
     for a in prange(start.shape[0] - 1):
-        if fast[a]:
-            res[a] = _cube_pairs(a, spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny, nz,
+        if fast[a]:       # int64: the loop index may be unsigned, a second compilation otherwise
+            res[a] = _cube_pairs(np.int64(a), spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny, nz,
                                  sp2, hs2, sk2, box, pstart, pj, budget)
     code = NONE
     for a in range(start.shape[0] - 1):

@@ -473,3 +473,14 @@ def test_the_run_summary_names_the_rule():
     assert run_summary(sim)["neighbour_rule"] == "touch"
     sim.skin_test = "largest"
     assert run_summary(sim)["neighbour_rule"] == "largest"
+
+
+def test_compiling_the_touch_kernels_early_changes_nothing(tmp_path):
+    """lists.compile_touch (called with an empty Numba cache while the helper compiles the force
+    kernels) looks at nothing: a run that called it mid-way ends bit for bit as one that did not."""
+    a = _ring_run(tmp_path, "touch", steps=600)
+    b = _ring_run(tmp_path, "touch", steps=300)
+    lists.compile_touch(b)
+    b.step(300)
+    assert a.n_rebuilds == b.n_rebuilds
+    assert np.array_equal(a.bpos, b.bpos) and np.array_equal(a.bvel, b.bvel)
