@@ -40,9 +40,6 @@ NB_PARTS = ("scan_pairs", "wall_candidates", "scatter_plan", "row_work", "transp
             "transfer_walls", "bin_triangles", "merge_bins", "cell_sort", "gather_sorted", "compact_rows",
             "compact_rows2", "chunk_bounds")
 RULE_PARTS = ("cube_map", "cube_members", "bounds", "cube_pass", "pair_pass", "mesh_frames")
-# what called a rebuild under the rule "touch" (st.touch_result; -1: lists.TOUCH_FAR)
-TOUCH_NAMES = {-1: "cube side", 1: "a touching pair", 2: "a touching wall element", 3: "not finite",
-               4: "search budget"}
 PARTS = ("first_half", "walls", "rebuild_test", "rebuild", "pair_forces", "sphere_forces", "second_half",
          "sampling")
 
@@ -101,6 +98,9 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0, skin_test
                       (SK, "bounds"), (lists, "mesh_frames")):
         setattr(mod, name, timed_into(rule_spent, name, getattr(mod, name), on))
     touch_codes = {}
+    # what called a rebuild under the rule "touch" (st.touch_result)
+    touch_names = {lists.TOUCH_FAR: "cube side", TC.PAIR: "a touching pair", TC.WALL: "a touching wall element",
+                   TC.NOT_FINITE: "not finite", TC.BUDGET: "search budget"}
     triggers = []
     need = lists.need_rebuild
 
@@ -116,9 +116,9 @@ def profile(threads: int, steps: int, spinup: int, chunksize: int = 0, skin_test
             d = math.sqrt(st.dmax2)
             if st.skin_test == "relative":        # which bound used up the skin (time not counted)
                 by_spheres = lists.relative_bound(st, d, pairs=True, walls=False) > st.skin
-            elif st.skin_test == "touch":         # 1: a pair touched, 2: a wall element; 0: a bound
+            elif st.skin_test == "touch":         # a wall element touched, or else the pairs
                 by_spheres = st.touch_result != TC.WALL
-                name = TOUCH_NAMES.get(st.touch_result, str(st.touch_result))
+                name = touch_names.get(st.touch_result, str(st.touch_result))
                 touch_codes[name] = touch_codes.get(name, 0) + 1
             else:
                 by_spheres = 2.0 * d > st.skin

@@ -8,6 +8,7 @@ rebuild). Every array of size S or P comes from the state's `Pool` (buffers.py).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -27,7 +28,7 @@ SKIN_CUBE = 1.5
 TOUCH_BUDGET = 50
 TOUCH_FAR = -1           # st.touch_result when a bound of touch_rebuild called the rebuild
 _NO_FRAMES = np.zeros((0, SK.FRAME_WIDTH))
-_SHAVE = 1.0 - 1e-9       # thresholds shaved: a sphere just at one is still counted
+_SHAVE = SK.SHAVE          # thresholds shaved: a sphere just at one is still counted
 
 
 def need_rebuild(st) -> bool:
@@ -78,31 +79,39 @@ def touch_rebuild(st, dmax: float, pairs: bool = True, walls: bool = True) -> bo
     if not pairs and not len(frames) and not static:
         st.touch_result = TC.NONE
         return False
-    if st.skin_cubes is None:                  # reset by every rebuild and restore
-        st.skin_cubes = _skin_cubes(st, side)
-    n, cube, slot, occ = st.skin_cubes[:4]
-    start, members, box, fast, res = st.skin_cubes[7:]
-    inf = math.inf
     slow = max(st.skin - dmax, 0.0) * _SHAVE
-    sp2 = (slow * slow if slow > 0.0 else -1.0) if pairs else inf
-    hs2 = (0.5 * st.skin * TC.SHAVE) ** 2
-    sk2 = (st.skin * TC.SHAVE) ** 2
-    thr2 = min(sp2, sk2 if static else inf)
+    sp2 = (slow * slow if slow > 0.0 else -1.0) if pairs else math.inf
+    sk2 = (st.skin * _SHAVE) ** 2
+    thr2 = min(sp2, sk2 if static else math.inf)
     for t in frames[:, 31]:
         thr2 = min(thr2, t * t if t > 0.0 else -1.0)
+    code = _touch_search(st, thr2, sp2, (0.5 * st.skin * _SHAVE) ** 2, sk2, static, frames)
+    st.touch_result = code
+    return code != TC.NONE
+
+
+def _touch_search(st, thr2, sp2, hs2, sk2, static, frames, compile_only=False) -> int:
+    """touch.cube_pass with these thresholds, then touch.pair_pass where a cube needs a search
+    (`compile_only`: always, with no cube marked, so that both kernels are compiled and look at
+    nothing). Returns the result code."""
+    if st.skin_cubes is None:                  # reset by every rebuild and restore
+        st.skin_cubes = _skin_cubes(st, SKIN_CUBE * st.h)
+    c = st.skin_cubes
     sb_start, sb_list = _static_bins(st)
     mb_start, mb_list = _reference_bins(st)
     gx, gy, gz = st.nc
-    code, n_fast = TC.cube_pass(st.spos, st.sref, st.disp2, st.srad, start, members, thr2, sp2, hs2, sk2,
-                                static, st.lo, st.inv_h, gx, gy, gz, sb_start, sb_list, st.analytic_walls,
+    code, n_fast = TC.cube_pass(st.spos, st.sref, st.disp2, st.srad, c.start, c.members, thr2, sp2, hs2,
+                                sk2, static, st.lo, st.inv_h, gx, gy, gz, sb_start, sb_list, st.analytic_walls,
                                 st.wall_type, st.wall_geo, frames, mb_start, mb_list, st.tri_v, st.tri_n,
-                                st.tri_wall, st.wstart, st.wc_wall, st.wc_elem, box, fast, res)
-    if code == TC.NONE and n_fast:
-        code = TC.pair_pass(st.spos, st.sref, st.disp2, st.srad, st.sbody, start, members, occ, slot, n[0],
-                            n[1], n[2], sp2, hs2, sk2, box, fast, st.pstart, st.pj,
-                            int(TOUCH_BUDGET * st.S) // n_fast, res)
-    st.touch_result = code
-    return code != TC.NONE
+                                st.tri_wall, st.wstart, st.wc_wall, st.wc_elem, c.touch_box, c.touch_fast,
+                                c.touch_res)
+    if compile_only:
+        c.touch_fast[:] = 0
+    if (code == TC.NONE and n_fast) or compile_only:
+        code = TC.pair_pass(st.spos, st.sref, st.disp2, st.srad, st.sbody, c.start, c.members, c.occ, c.slot,
+                            c.n[0], c.n[1], c.n[2], sp2, hs2, sk2, c.touch_box, c.touch_fast, st.pstart, st.pj,
+                            int(TOUCH_BUDGET * st.S) // max(n_fast, 1), c.touch_res)
+    return int(code)
 
 
 def compile_touch(st) -> None:
@@ -111,21 +120,8 @@ def compile_touch(st) -> None:
     engine does this while its helper process compiles the force kernels (warmup.py), instead
     of a few steps later while nothing else compiles. Changes no state the rule reads (its
     cubes are those it would make for these lists)."""
-    if st.skin_cubes is None:
-        st.skin_cubes = _skin_cubes(st, SKIN_CUBE * st.h)
-    n, cube, slot, occ = st.skin_cubes[:4]
-    start, members, box, fast, res = st.skin_cubes[7:]
     inf = math.inf
-    sb_start, sb_list = _static_bins(st)
-    mb_start, mb_list = _reference_bins(st)
-    gx, gy, gz = st.nc
-    TC.cube_pass(st.spos, st.sref, st.disp2, st.srad, start, members, inf, inf, inf, inf, False, st.lo,
-                 st.inv_h, gx, gy, gz, sb_start, sb_list, st.analytic_walls, st.wall_type, st.wall_geo,
-                 _NO_FRAMES, mb_start, mb_list, st.tri_v, st.tri_n, st.tri_wall, st.wstart, st.wc_wall,
-                 st.wc_elem, box, fast, res)
-    fast[:] = 0
-    TC.pair_pass(st.spos, st.sref, st.disp2, st.srad, st.sbody, start, members, occ, slot, n[0], n[1], n[2],
-                 inf, inf, inf, box, fast, st.pstart, st.pj, 0, res)
+    _touch_search(st, inf, inf, inf, inf, False, _NO_FRAMES, compile_only=True)
 
 
 def _static_bins(st) -> tuple:
@@ -170,15 +166,34 @@ def relative_bound(st, dmax: float, pairs: bool = True, walls: bool = True) -> f
         return b
     if st.skin_cubes is None:                  # reset by every rebuild and restore
         st.skin_cubes = _skin_cubes(st, side)
-    n, cube, slot, occ, box, fast, touched = st.skin_cubes[:7]
+    c = st.skin_cubes
     slow = max(st.skin - dmax, 0.0) * _SHAVE if pairs else -1.0      # -1: no pair bound
-    bp, bf = SK.bounds(st.spos, st.sref, st.disp2, cube, slot, occ, n[0], n[1], n[2], slow,
-                       0.5 * st.skin * _SHAVE, frames, box, fast, touched)
+    bp, bf = SK.bounds(st.spos, st.sref, st.disp2, c.cube, c.slot, c.occ, c.n[0], c.n[1], c.n[2], slow,
+                       0.5 * st.skin * _SHAVE, frames, c.box, c.fast, c.touched)
     return max(b, bp, bf)
 
 
-def _skin_cubes(st, side: float) -> tuple:
-    """The cubes of skin.bounds for the current lists and their scratch, the boxes empty
+class SkinCubes(NamedTuple):
+    """The cubes of the current lists' build positions (skin.cube_map) and the scratch of the
+    rules on them: `box`, `fast`, `touched` of skin.bounds (kept empty between calls), the
+    members in CSR form (touch.cube_members) and `touch_box`, `touch_fast`, `touch_res` of
+    touch.cube_pass (filled whole at every call)."""
+    n: list
+    cube: np.ndarray
+    slot: np.ndarray
+    occ: np.ndarray
+    box: np.ndarray
+    fast: np.ndarray
+    touched: np.ndarray
+    start: np.ndarray
+    members: np.ndarray
+    touch_box: np.ndarray
+    touch_fast: np.ndarray
+    touch_res: np.ndarray
+
+
+def _skin_cubes(st, side: float) -> SkinCubes:
+    """The cubes of the rebuild rules for the current lists and their scratch, the boxes empty
     (made at the first test after a build; `bounds` leaves them empty again)."""
     n = [max(1, int(math.ceil((st.hi[k] - st.lo[k]) / side))) for k in range(3)]
     pool = st.pool
@@ -189,14 +204,13 @@ def _skin_cubes(st, side: float) -> tuple:
     box = pool.get("skin_box", n_occ, (6,))
     box[:, :3] = np.inf
     box[:, 3:] = -np.inf
-    fast = pool.get("skin_fast", n_occ, (), np.int8, fill=0)
     start = pool.get("skin_start", n_occ + 1, (), np.int64)
     members = pool.get("skin_members", st.S, (), np.int64)
     TC.cube_members(cube, slot, n_occ, start, members)
-    # the rule "touch" has boxes of its own (touch.cube_pass fills them whole at every call)
-    return (n, cube, slot, occ[:n_occ], box, fast, pool.get("skin_touched", n_occ, (), np.int64), start,
-            members, pool.get("touch_box", n_occ, (6,)), pool.get("touch_fast", n_occ, (), np.int8),
-            pool.get("touch_res", n_occ, (), np.int64))
+    return SkinCubes(n, cube, slot, occ[:n_occ], box, pool.get("skin_fast", n_occ, (), np.int8, fill=0),
+                     pool.get("skin_touched", n_occ, (), np.int64), start, members,
+                     pool.get("touch_box", n_occ, (6,)), pool.get("touch_fast", n_occ, (), np.int8),
+                     pool.get("touch_res", n_occ, (), np.int64))
 
 
 def scratch_width(seen: int, width: int) -> int:

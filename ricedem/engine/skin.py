@@ -29,6 +29,34 @@ from .neighbors import cell_of
 
 FRAME_WIDTH = 32      # a frame row of `bounds`: c, u, R_now^T (9), off_now, R_ref^T (9), off_ref,
                       # reach, and the |d| below which a sphere cannot have used up the skin
+SHAVE = 1.0 - 1e-9    # skin thresholds shaved: a sphere just at one is still counted
+
+
+@njit(inline="always", cache=True)
+def frame_displacement2(px, py, pz, rx, ry, rz, frames, f):
+    """(|d'|^2, x): the squared displacement since the build of a sphere now at p (at r at the
+    build) in the frame of moving mesh `frames[f]` (a row of `bounds`), and x = p - c - off_now;
+    |d'|^2 is -1 when p is `reach` or farther from the mesh's axis (the sphere cannot touch it)."""
+    x0 = px - frames[f, 0] - frames[f, 15]
+    x1 = py - frames[f, 1] - frames[f, 16]
+    x2 = pz - frames[f, 2] - frames[f, 17]
+    reach = frames[f, 30]
+    if reach < np.inf:
+        a = x0 * frames[f, 3] + x1 * frames[f, 4] + x2 * frames[f, 5]
+        p0 = x0 - a * frames[f, 3]
+        p1 = x1 - a * frames[f, 4]
+        p2 = x2 - a * frames[f, 5]
+        if p0 * p0 + p1 * p1 + p2 * p2 >= reach * reach:
+            return -1.0, x0, x1, x2
+    y0 = rx - frames[f, 0] - frames[f, 27]
+    y1 = ry - frames[f, 1] - frames[f, 28]
+    y2 = rz - frames[f, 2] - frames[f, 29]
+    g = 0.0
+    for k in range(3):
+        d = (frames[f, 6 + 3 * k] * x0 + frames[f, 7 + 3 * k] * x1 + frames[f, 8 + 3 * k] * x2
+             - frames[f, 18 + 3 * k] * y0 - frames[f, 19 + 3 * k] * y1 - frames[f, 20 + 3 * k] * y2)
+        g += d * d
+    return g, x0, x1, x2
 
 
 @njit(cache=True)
@@ -108,25 +136,8 @@ def bounds(spos, sref, disp2, cube, slot, occ, nx, ny, nz, slow_pairs, half_skin
             t = frames[f, 31]
             if t > 0.0 and e <= t * t:
                 continue
-            x0 = spos[s, 0] - frames[f, 0] - frames[f, 15]
-            x1 = spos[s, 1] - frames[f, 1] - frames[f, 16]
-            x2 = spos[s, 2] - frames[f, 2] - frames[f, 17]
-            reach = frames[f, 30]
-            if reach < np.inf:
-                a = x0 * frames[f, 3] + x1 * frames[f, 4] + x2 * frames[f, 5]
-                p0 = x0 - a * frames[f, 3]
-                p1 = x1 - a * frames[f, 4]
-                p2 = x2 - a * frames[f, 5]
-                if p0 * p0 + p1 * p1 + p2 * p2 >= reach * reach:
-                    continue
-            y0 = sref[s, 0] - frames[f, 0] - frames[f, 27]
-            y1 = sref[s, 1] - frames[f, 1] - frames[f, 28]
-            y2 = sref[s, 2] - frames[f, 2] - frames[f, 29]
-            g = 0.0
-            for k in range(3):
-                d = (frames[f, 6 + 3 * k] * x0 + frames[f, 7 + 3 * k] * x1 + frames[f, 8 + 3 * k] * x2
-                     - frames[f, 18 + 3 * k] * y0 - frames[f, 19 + 3 * k] * y1 - frames[f, 20 + 3 * k] * y2)
-                g += d * d
+            g, _, _, _ = frame_displacement2(spos[s, 0], spos[s, 1], spos[s, 2], sref[s, 0], sref[s, 1],
+                                             sref[s, 2], frames, f)
             bf = max(bf, g)
     bp = 0.0
     for m in range(nt):

@@ -19,9 +19,9 @@ BODY_ARRAYS = ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "bmass", "bi
                "active", "btemplate", "bmat", "bfactory", "flag", "body_id")
 # per-sphere arrays that follow their body
 SPHERE_ARRAYS = ("srad", "soff", "smat", "spos", "svel", "sref", "disp2", "sF", "sT", "sovl", "reset")
-# what a checkpoint holds besides the scalars of `snapshot`
 # lists.need_rebuild's rules (docs/engine_api.md, "When the neighbour lists are rebuilt")
 SKIN_TESTS = ("touch", "relative", "largest")
+# what a checkpoint holds besides the scalars of `snapshot`
 CHECKPOINT_ARRAYS = ("bpos", "bvel", "bL", "bomega", "bquat", "bF", "bT", "active", "spos", "svel",
                      "sref", "disp2", "pstart", "pi", "pj", "phist", "wstart",
                      "wc_wall", "wc_elem", "whist", "wside", "wear_pp_s", "wear_pw_s", "tri_wear",
@@ -61,7 +61,7 @@ class EngineState:
         self.wear_pp_s = _f(0)
         self.dmax2 = 0.0               # max of disp2, returned by first_half each step
         self.skin_test = "touch"       # lists.need_rebuild's rule, one of SKIN_TESTS
-        self.skin_cubes = None         # lists._skin_cubes of the current lists, made when first needed
+        self.skin_cubes = None         # lists.SkinCubes of the current lists, made when first needed
         self.rmax = self.rmin = 1.0
         # domain and cells (Simulation.setup_domain)
         self.lo = self.hi = _f(3)

@@ -31,8 +31,8 @@ from numba import njit, prange
 
 from .kernels.wall import closest_on_triangle, plane_distance
 from .neighbors import cell_of, near_analytic
+from .skin import frame_displacement2
 
-SHAVE = 1.0 - 1e-9       # skin thresholds shaved: a sphere just at one is still looked at
 MARGIN = 1.0 + 1e-9      # a contact within this factor of touching counts as touching
 NONE, PAIR, WALL, NOT_FINITE, BUDGET = 0, 1, 2, 3, 4     # results; all but NONE: rebuild
 
@@ -109,26 +109,8 @@ def _unlisted_mesh(s, px, py, pz, r, e, sref, frames, sk2, lo, inv_h, gx, gy, gz
         t = frames[f, 31]
         if t > 0.0 and e <= t * t:
             continue
-        x0 = px - frames[f, 0] - frames[f, 15]
-        x1 = py - frames[f, 1] - frames[f, 16]
-        x2 = pz - frames[f, 2] - frames[f, 17]
-        reach = frames[f, 30]
-        if reach < np.inf:
-            a = x0 * frames[f, 3] + x1 * frames[f, 4] + x2 * frames[f, 5]
-            p0 = x0 - a * frames[f, 3]
-            p1 = x1 - a * frames[f, 4]
-            p2 = x2 - a * frames[f, 5]
-            if p0 * p0 + p1 * p1 + p2 * p2 >= reach * reach:
-                continue
-        y0 = sref[s, 0] - frames[f, 0] - frames[f, 27]
-        y1 = sref[s, 1] - frames[f, 1] - frames[f, 28]
-        y2 = sref[s, 2] - frames[f, 2] - frames[f, 29]
-        g = 0.0
-        for k in range(3):
-            d = (frames[f, 6 + 3 * k] * x0 + frames[f, 7 + 3 * k] * x1 + frames[f, 8 + 3 * k] * x2
-                 - frames[f, 18 + 3 * k] * y0 - frames[f, 19 + 3 * k] * y1 - frames[f, 20 + 3 * k] * y2)
-            g += d * d
-        if g <= sk2:
+        g, x0, x1, x2 = frame_displacement2(px, py, pz, sref[s, 0], sref[s, 1], sref[s, 2], frames, f)
+        if g <= sk2:                 # within the skin in that frame, or beyond its reach (-1)
             continue
         # the centre in the mesh's reference placement: R_now^T (x - c - off_now) + c
         lx = frames[f, 6] * x0 + frames[f, 7] * x1 + frames[f, 8] * x2 + frames[f, 0]
