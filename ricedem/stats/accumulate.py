@@ -28,10 +28,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .archard import H_RICE, K_RICE, RHO_RICE, archard_volume
+from .archard import H_RICE, K_RICE, RHO_RICE
 from .blocks import block_mean, block_ratio
-from .contacts import N_TYPES, OTHER, PP, PS, TYPE_NAMES, classify, wall_types
+from .contacts import N_TYPES, TYPE_NAMES, classify, wall_types
 from .porosity import porosity
+from . import samplesums as SS
 from .regions import Regions
 from .velocity import BREAKAGE_SPEED, VelocityHistogram
 
@@ -82,6 +83,14 @@ class ContactStatistics:
         self.torque_parts = dict(torque_parts or {})
         self.torque_axis = torque_axis
         self._torque: list[np.ndarray] = []
+        self._in_part = SS.part_matrix(self.torque_parts, len(self.wall_parts))
+        if self.torque_parts:
+            p0, ax = (np.ascontiguousarray(v, np.float64) for v in self.torque_axis)
+        else:
+            p0, ax = np.zeros(3), np.zeros(3)
+        self._axis = (p0, ax)
+        self._region_args = regions.kernel_args()
+        self._screen_args = screen_map.kernel_args() if screen_map is not None else SS.NO_SCREEN
         self.t: list[float] = []
         self._count: list[np.ndarray] = []
         self._fn: list[np.ndarray] = []
@@ -195,57 +204,73 @@ class ContactStatistics:
         impacts are an unbiased sample of all impacts.
         """
         nr = self.regions.n
-        body_i = np.asarray(body_i, dtype=np.int64)
-        body_j = np.asarray(body_j, dtype=np.int64)
-        fn = np.clip(np.asarray(fn, dtype=np.float64), 0.0, None)
-        vt = np.abs(np.asarray(vt, dtype=np.float64))
-        point = np.asarray(point, dtype=np.float64).reshape(-1, 3)
+        body_i = np.ascontiguousarray(body_i, dtype=np.int64)
+        body_j = np.ascontiguousarray(body_j, dtype=np.int64)
+        wall = np.ascontiguousarray(wall, dtype=np.int64)
+        fn = np.ascontiguousarray(fn, dtype=np.float64)
+        vt = np.ascontiguousarray(vt, dtype=np.float64)
+        vn = np.ascontiguousarray(vn, dtype=np.float64)
+        point = np.ascontiguousarray(point, dtype=np.float64).reshape(-1, 3)
         n = len(fn)
         for name, a in (("body_i", body_i), ("body_j", body_j), ("vt", vt), ("vn", vn), ("point", point)):
             if len(a) != n:
                 raise ValueError(f"ContactStatistics.add_sample: {name} has {len(a)} rows, fn has {n}")
-        ctype = classify(body_j, wall, self.types_of_walls)
-        where = point
+        if body_j.shape != wall.shape:
+            raise ValueError(f"classify: body_j {body_j.shape} and wall {wall.shape} differ in shape")
         if normal is not None:
-            normal = np.asarray(normal, dtype=np.float64).reshape(-1, 3)
+            normal = np.ascontiguousarray(normal, dtype=np.float64).reshape(-1, 3)
             if len(normal) != n:
                 raise ValueError(f"ContactStatistics.add_sample: normal has {len(normal)} rows, fn has {n}")
-            where = point - np.where((body_j < 0)[:, None], normal * self.wall_shift, 0.0)
-        reg = self.regions.index(where)
-        rate = archard_volume(fn, vt, self.k, self.h)            # per grain charged
-        weight = np.where(ctype == PP, 2.0, 1.0)
-        in_ch = (reg >= 0) & (ctype != OTHER)
-        key = reg[in_ch] * N_TYPES + ctype[in_ch]
+        code = SS.check_contacts(body_i, body_j, wall, len(self.types_of_walls), self.n_grains)
+        if code == SS.BAD_WALL:
+            classify(body_j, wall, self.types_of_walls)          # raises with the wall indices
+        if code == SS.BAD_GRAIN:
+            raise ValueError(f"ContactStatistics.add_sample: grain index >= n_grains={self.n_grains}")
         size = nr * N_TYPES
-        self._count.append(np.bincount(key, minlength=size).reshape(nr, N_TYPES).astype(np.float64))
-        self._fn.append(np.bincount(key, weights=fn[in_ch], minlength=size).reshape(nr, N_TYPES))
-        self._ds.append(np.bincount(key, weights=vt[in_ch] * self.dt, minlength=size).reshape(nr, N_TYPES))
-        self._wear.append(np.bincount(key, weights=(weight * rate)[in_ch], minlength=size).reshape(nr, N_TYPES))
-        self._wear_all.append(np.bincount(ctype, weights=weight * rate, minlength=N_TYPES + 1))
-        self.pdf.add(np.asarray(vn)[in_ch])
-        if new is None:
-            self._new.append(np.full((nr, N_TYPES), np.nan))
-        else:
-            self._new.append(np.bincount(key, weights=np.asarray(new, dtype=np.float64)[in_ch],
-                                         minlength=size).reshape(nr, N_TYPES))
+        sums = [np.zeros(size) for _ in range(5)]       # count, fn, ds, wear, new
+        wear_all = np.zeros(N_TYPES + 1)
+        pdf_stats, imp_stats = np.zeros(3, np.int64), np.zeros(3, np.int64)
+        grain_i, grain_j = np.zeros(self.n_grains), np.zeros(self.n_grains)
+        torque = np.zeros(len(self.torque_parts) + 1)
+        use_force = bool(self.torque_parts) and force is not None
+        screen = np.zeros(int(np.prod(self.screen_map.shape)) if self._chunk_screen is not None else 0)
+        use_slots = bool(self.n_slots) and slot_i is not None
+        prof_i, prof_j = np.zeros(self.n_slots * N_TYPES), np.zeros(self.n_slots * N_TYPES)
+        SS.sample_sums(
+            body_i, body_j, wall, point, SS.EMPTY_F2 if normal is None else normal, fn, vt, vn,
+            SS.EMPTY_B if new is None else np.ascontiguousarray(new, dtype=np.bool_),
+            np.ascontiguousarray(slot_i, np.int64) if use_slots else SS.EMPTY_I,
+            (np.ascontiguousarray(slot_j, np.int64) if slot_j is not None else np.full(n, -1, np.int64))
+            if use_slots else SS.EMPTY_I,
+            np.ascontiguousarray(force, np.float64).reshape(-1, 3) if use_force else SS.EMPTY_F2,
+            self.types_of_walls, self._region_args, self.k, self.h, self.dt, self.wall_shift,
+            self.pdf.edges, self.pdf.threshold, self._in_part, *self._axis,
+            self._screen_args, self.n_slots if use_slots else 0,
+            *sums, wear_all, self.pdf.counts, pdf_stats, self.impact.counts, imp_stats,
+            grain_i, grain_j, torque, screen, prof_i, prof_j)
+        count, fsum, ds, wear, newsum = (x.reshape(nr, N_TYPES) for x in sums)
+        self._count.append(count)
+        self._fn.append(fsum)
+        self._ds.append(ds)
+        self._wear.append(wear)
+        self._wear_all.append(wear_all)
+        self._new.append(np.full((nr, N_TYPES), np.nan) if new is None else newsum)
+        for hist, st in ((self.pdf, pdf_stats), (self.impact, imp_stats)):
+            hist.n += int(st[0])
+            hist.above += int(st[1])
+            hist.overflow += int(st[2])
         if new is not None:
             self.impact_known = True
-            self.impact.add(np.asarray(vn)[in_ch & np.asarray(new, dtype=bool)])
-        r = rate[in_ch]
-        gi, gj = body_i[in_ch], body_j[in_ch]
-        if n and (body_i.max(initial=-1) >= self.n_grains or body_j.max(initial=-1) >= self.n_grains):
-            raise ValueError(f"ContactStatistics.add_sample: grain index >= n_grains={self.n_grains}")
-        self._chunk_grain += np.bincount(gi, weights=r, minlength=self.n_grains)
-        pp = gj >= 0
-        self._chunk_grain += np.bincount(gj[pp], weights=r[pp], minlength=self.n_grains)
-        if self.torque_parts and force is not None:
-            self._torque.append(self.axial_torque(np.asarray(wall), point, np.asarray(force, np.float64)))
+        self._chunk_grain += grain_i
+        self._chunk_grain += grain_j
+        if use_force:
+            torque[-1] = torque[:-1].sum()
+            self._torque.append(torque)
         if self._chunk_screen is not None:
-            ps = in_ch & (ctype == PS)
-            self._chunk_screen += self.screen_map.accumulate(point[ps], fn[ps])
-        if self.n_slots and slot_i is not None:
-            self._add_profile(ctype[in_ch], r, np.asarray(slot_i)[in_ch],
-                              None if slot_j is None else np.asarray(slot_j)[in_ch], pp)
+            self._chunk_screen += screen.reshape(self.screen_map.shape)
+        if use_slots:
+            self._chunk_profile += prof_i.reshape(self.n_slots, N_TYPES)
+            self._chunk_profile += prof_j.reshape(self.n_slots, N_TYPES)
         if grain_pos is not None:
             greg = self.regions.index(np.asarray(grain_pos, dtype=np.float64))
             self._grains_in.append(self.regions.counts(greg).astype(np.float64))
@@ -286,30 +311,6 @@ class ContactStatistics:
         return {"n_passes": int(len(d)), "n_returned_below": n_back, "mean_s": float(d.mean()),
                 "median_s": float(np.median(d)), "p10_s": float(np.percentile(d, 10)),
                 "p90_s": float(np.percentile(d, 90)), "times_s": d}
-
-    def axial_torque(self, wall, point, force) -> np.ndarray:
-        """Torque (N m) of the contact forces on each driven part about the shaft axis, and their sum."""
-        p0, ax = (np.asarray(v, np.float64) for v in self.torque_axis)
-        out = np.zeros(len(self.torque_parts) + 1)
-        for k, walls in enumerate(self.torque_parts.values()):
-            sel = np.isin(wall, walls)
-            if sel.any():
-                arm = point[sel] - p0
-                out[k] = float(np.sum(np.cross(arm, -force[sel]) @ ax))   # the wall feels -F
-        out[-1] = out[:-1].sum()
-        return out
-
-    def _add_profile(self, ctype, rate, si, sj, pp) -> None:
-        """Charge each in-chamber contact's wear to the slot of the sphere that touched."""
-        ns = self.n_slots
-        ok = (si >= 0) & (si < ns)
-        key = si[ok] * N_TYPES + ctype[ok]
-        self._chunk_profile += np.bincount(key, weights=rate[ok], minlength=ns * N_TYPES).reshape(ns, N_TYPES)
-        if sj is not None:
-            okj = pp & (sj >= 0) & (sj < ns)
-            key = sj[okj] * N_TYPES + ctype[okj]
-            self._chunk_profile += np.bincount(key, weights=rate[okj],
-                                               minlength=ns * N_TYPES).reshape(ns, N_TYPES)
 
     def result(self, n_blocks: int = 10, t_from: float = -np.inf) -> dict:
         """Reduce the samples taken at ``t >= t_from``: per-region tables,

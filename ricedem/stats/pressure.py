@@ -12,7 +12,8 @@ bin divided by its area is the pressure there; summed over all bins the
 forces give the total particle-screen normal force, the same number as the
 per-region statistics (contact number times mean normal force).
 
-Pure numpy.
+Pure computation (numpy, and one Numba function for a point's bin, which the contact
+statistics' per-sample pass calls too).
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["ScreenMap"]
 
@@ -54,18 +56,17 @@ class ScreenMap:
 
     def bins(self, points: np.ndarray) -> np.ndarray:
         """Flat bin index (strip * n_z + band) of each point, -1 outside the screen's height."""
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        x = p[:, 0] - self.center[0]
-        y = p[:, 1] - self.center[1]
+        p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        out = np.empty(len(p), dtype=np.int64)
+        _screen_bins(p, *self.kernel_args(), out)
+        return out
+
+    def kernel_args(self) -> tuple:
+        """The map as `screen_bin` takes it, after the point: (cos, sin of each face's outward
+        normal, cx, cy, side, per_face, n_z, z0, z1)."""
         ang = self.rotation + 2.0 * np.pi * np.arange(self.sides) / self.sides
-        proj = np.outer(x, np.cos(ang)) + np.outer(y, np.sin(ang))
-        face = np.argmax(proj, axis=1)
-        a = ang[face]
-        u = -x * np.sin(a) + y * np.cos(a) + 0.5 * self.side          # 0 .. side along the face
-        strip = np.clip(np.floor(u / self.side * self.per_face), 0, self.per_face - 1).astype(np.int64)
-        band = np.floor((p[:, 2] - self.z0) / (self.z1 - self.z0) * self.n_z + 1e-9).astype(np.int64)
-        ok = (band >= 0) & (band < self.n_z)
-        return np.where(ok, (face * self.per_face + strip) * self.n_z + band, -1)
+        return (np.cos(ang), np.sin(ang), float(self.center[0]), float(self.center[1]), float(self.side),
+                int(self.per_face), int(self.n_z), float(self.z0), float(self.z1))
 
     def accumulate(self, points, fn) -> np.ndarray:
         """Sum of ``fn`` per bin, shape :attr:`shape`."""
@@ -110,3 +111,36 @@ class ScreenMap:
                 "corner_over_mid_face": ratio(p[corner].mean(), p[~corner].mean()) if (~corner).any() else None,
                 "lower_over_upper_half": ratio(p[:, :half].mean(), p[:, half:].mean()) if half else None,
                 "peak_pressure_Pa": float(p.max())}
+
+
+@njit(cache=True)
+def screen_bin(x, y, z, c, s, cx, cy, side, per_face, n_z, z0, z1):
+    """Flat bin of one point, -1 outside the screen's height: the face whose outward normal
+    (c[m], s[m]) the point projects on most (the first of equals), the strip of the position
+    u along that face (0 .. side, clipped to the end strips) and the height band."""
+    px = x - cx
+    py = y - cy
+    face = 0
+    best = px * c[0] + py * s[0]
+    for m in range(1, c.shape[0]):
+        v = px * c[m] + py * s[m]
+        if v > best:
+            face = m
+            best = v
+    bf = math.floor((z - z0) / (z1 - z0) * n_z + 1e-9)
+    if not (bf >= 0.0 and bf < n_z):
+        return -1
+    u = -px * s[face] + py * c[face] + 0.5 * side          # 0 .. side along the face
+    sf = math.floor(u / side * per_face)
+    strip = 0
+    if sf >= per_face - 1:
+        strip = per_face - 1
+    elif sf > 0.0:
+        strip = int(sf)
+    return (face * per_face + strip) * n_z + int(bf)
+
+
+@njit(cache=True)
+def _screen_bins(p, c, s, cx, cy, side, per_face, n_z, z0, z1, out):
+    for q in range(p.shape[0]):
+        out[q] = screen_bin(p[q, 0], p[q, 1], p[q, 2], c, s, cx, cy, side, per_face, n_z, z0, z1)

@@ -95,16 +95,21 @@ class Regions:
         p = np.ascontiguousarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"Regions.index: points must have shape (n, 3), got {p.shape}")
+        out = np.empty(len(p), dtype=np.int64)
+        _region_index(p, *self.kernel_args(), out)
+        return out
+
+    def kernel_args(self) -> tuple:
+        """The regions as `region_of` takes them, after the point: (z0, dz, n, mode, apothem,
+        c, s, cx, cy)."""
         if not np.isfinite(self.apothem):
             mode, c, s = 0, np.zeros(0), np.zeros(0)
         elif self.sides == 0:
             mode, c, s = 1, np.zeros(0), np.zeros(0)
         else:
             mode, (c, s) = 2, self._side_normals()
-        out = np.empty(len(p), dtype=np.int64)
-        _region_index(p, float(self.z0), float(self.dz), int(self.n), mode, float(self.apothem), c, s,
-                      float(self.center[0]), float(self.center[1]), out)
-        return out
+        return (float(self.z0), float(self.dz), int(self.n), mode, float(self.apothem), c, s,
+                float(self.center[0]), float(self.center[1]))
 
     def count_per_region(self, points: np.ndarray) -> np.ndarray:
         """Number of points in each region, shape (n,)."""
@@ -116,21 +121,28 @@ class Regions:
 
 
 @njit(cache=True)
+def region_of(x, y, z, z0, dz, n, mode, apothem, c, s, cx, cy):
+    """Region index of one point (OUTSIDE for none): the same arithmetic as `inside_screen` and
+    the slab test (mode 0: no radial test, 1: circle, 2: polygon with side normals (c, s));
+    the arguments after the point are `Regions.kernel_args()`."""
+    # 1e-9 of a region absorbs round-off at the boundaries (0.06-0.05)/0.01 < 1
+    kf = (z - z0) / dz + 1e-9
+    ok = kf >= 0.0 and kf < n                  # False for NaN, as numpy's comparisons
+    if ok and mode > 0:
+        px = x - cx
+        py = y - cy
+        if mode == 1:
+            ok = px * px + py * py <= apothem * apothem
+        else:
+            for m in range(c.shape[0]):
+                if not px * c[m] + py * s[m] <= apothem:
+                    ok = False
+                    break
+    return int(math.floor(kf)) if ok else OUTSIDE
+
+
+@njit(cache=True)
 def _region_index(p, z0, dz, n, mode, apothem, c, s, cx, cy, out):
-    """Regions.index: the same arithmetic as `inside_screen` and the slab test, per point
-    (mode 0: no radial test, 1: circle, 2: polygon with side normals (c, s))."""
+    """Regions.index, point by point."""
     for q in range(p.shape[0]):
-        # 1e-9 of a region absorbs round-off at the boundaries (0.06-0.05)/0.01 < 1
-        kf = (p[q, 2] - z0) / dz + 1e-9
-        ok = kf >= 0.0 and kf < n                  # False for NaN, as numpy's comparisons
-        if ok and mode > 0:
-            x = p[q, 0] - cx
-            y = p[q, 1] - cy
-            if mode == 1:
-                ok = x * x + y * y <= apothem * apothem
-            else:
-                for m in range(c.shape[0]):
-                    if not x * c[m] + y * s[m] <= apothem:
-                        ok = False
-                        break
-        out[q] = int(math.floor(kf)) if ok else OUTSIDE
+        out[q] = region_of(p[q, 0], p[q, 1], p[q, 2], z0, dz, n, mode, apothem, c, s, cx, cy)

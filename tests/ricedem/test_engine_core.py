@@ -529,7 +529,7 @@ def test_wall_contact_force_vector_at_rest_and_sliding():
     assert c.fn[0] == pytest.approx(m * g, rel=0.02)
 
 
-def testaxial_torque_of_wall_forces_is_r_cross_minus_f():
+def test_axial_torque_of_wall_forces_is_r_cross_minus_f():
     from ricedem.stats import ContactStatistics, Regions
     cs = ContactStatistics(Regions(z0=0.0, dz=0.01, n=1), ["shaft", "ribs"], 1, 1e-4,
                            torque_parts={"shaft": [0], "ribs": [1]},
@@ -537,9 +537,10 @@ def testaxial_torque_of_wall_forces_is_r_cross_minus_f():
     # a grain at radius 10 mm pushed by the shaft along +y (the grain feels +y, the shaft -y)
     pts = np.array([[0.01, 0.0, 0.005], [0.0, 0.02, 0.005]])
     f_on_grain = np.array([[0.0, 2.0, 5.0], [1.0, 0.0, 0.0]])
-    tq = cs.axial_torque(np.array([0, 1]), pts, f_on_grain)
+    cs.add_sample(0.0, [0, 0], [-1, -1], [0, 1], pts, [1.0, 1.0], [0.0, 0.0], [0.0, 0.0], force=f_on_grain)
+    tq = cs.result()["torque_N_m"]
     # shaft: r x (-F) . z = 0.01 * (-2) = -0.02 N m; ribs: (0, 0.02) x (-1, 0) . z = 0.02 N m
-    assert tq.tolist() == pytest.approx([-0.02, 0.02, 0.0])
+    assert [tq["shaft"], tq["ribs"], tq["total"]] == pytest.approx([-0.02, 0.02, 0.0])
 
 
 @pytest.mark.parametrize("half_angle", [0.0005, 0.0199, 0.0201, 0.1])
