@@ -35,6 +35,11 @@ from .skin import frame_displacement2
 
 MARGIN = 1.0 + 1e-9      # a contact within this factor of touching counts as touching
 NONE, PAIR, WALL, NOT_FINITE, BUDGET = 0, 1, 2, 3, 4     # results; all but NONE: rebuild
+# `pair_pass` deals the cubes to search out to BLOCKS blocks in turn: they (those of the spheres
+# that moved far; in the mill, the chamber's) lie together in the cubes' order, and the threads
+# take contiguous parts of a parallel loop, so one thread would get them all. Each cube's
+# result depends on that cube alone: the same on any thread count.
+BLOCKS = 64
 
 
 @njit(cache=True)
@@ -271,8 +276,10 @@ def pair_pass(spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny,
               fast, pstart, pj, budget, res):
     """res[a] = _cube_pairs(a) for every cube with fast[a] (the others untouched). Returns PAIR
     if a cube found one, else the largest of their results."""
-    for a in prange(start.shape[0] - 1):
-        if fast[a]:       # int64: the loop index may be unsigned, a second compilation otherwise
+    todo = np.flatnonzero(fast)
+    for k in prange(BLOCKS):           # the cubes to search dealt out in turn
+        for m in range(k, todo.shape[0], BLOCKS):
+            a = todo[m]
             res[a] = _cube_pairs(np.int64(a), spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny, nz,
                                  sp2, hs2, sk2, box, pstart, pj, budget)
     code = NONE
