@@ -272,34 +272,26 @@ class ContactStatistics:
             self._chunk_profile += prof_i.reshape(self.n_slots, N_TYPES)
             self._chunk_profile += prof_j.reshape(self.n_slots, N_TYPES)
         if grain_pos is not None:
-            greg = self.regions.index(np.asarray(grain_pos, dtype=np.float64))
-            self._grains_in.append(self.regions.counts(greg).astype(np.float64))
-            self._grains_t.append(float(t))
+            gpos = np.ascontiguousarray(grain_pos, dtype=np.float64).reshape(-1, 3)
+            gid = SS.EMPTY_I
             if grain_ids is not None:
-                gid = np.asarray(grain_ids, dtype=np.int64)
-                ids = gid[greg >= 0]
-                self._chunk_presence += np.bincount(ids, minlength=self.n_grains)[: self.n_grains]
-                self._track_passes(float(t), gid, greg, np.asarray(grain_pos, dtype=np.float64)[:, 2])
+                gid = np.ascontiguousarray(grain_ids, dtype=np.int64)
+                if len(gid) != len(gpos):
+                    raise ValueError(f"ContactStatistics.add_sample: grain_ids has {len(gid)} rows, "
+                                     f"grain_pos {len(gpos)}")
+                if len(gid) and (gid.min() < 0 or gid.max() >= self.n_grains):
+                    raise ValueError(f"ContactStatistics.add_sample: grain id outside 0..{self.n_grains - 1}")
+            counts = np.zeros(self.regions.n)
+            done = np.empty(len(gid))
+            n_done, n_back = SS.grain_sums(gpos, gid, self._region_args, float(t), self._zone, self._since,
+                                           self._chunk_presence, counts, done)
+            self._grains_in.append(counts)
+            self._grains_t.append(float(t))
+            self._passes.extend((float(t), float(d)) for d in done[:n_done])
+            self._returns.extend([float(t)] * int(n_back))
         self.t.append(float(t))
         if len(self.t) - self._chunk_first >= self.chunk_samples:
             self.close_chunk()
-
-    def _track_passes(self, t: float, gid, greg, z) -> None:
-        """Residence: a pass starts when a grain seen below region 1 is next seen in the chamber
-        and ends when it is next seen above region n (a grain that falls back out of the bottom
-        ends its pass unfinished). Times are those of the samples (one sample interval apart)."""
-        r = self.regions
-        zone = np.where(greg >= 0, 1, np.where(z < r.z0, 0, np.where(z >= r.z0 + r.n * r.dz, 2, -1)))
-        prev = self._zone[gid]
-        entered = (prev == 0) & (zone == 1)
-        self._since[gid[entered]] = t
-        done = (prev == 1) & (zone == 2) & np.isfinite(self._since[gid])
-        for g in gid[done]:
-            self._passes.append((t, t - float(self._since[g])))
-        back = (prev == 1) & (zone == 0)
-        self._returns.extend([t] * int(back.sum()))
-        self._since[gid[done | back]] = np.nan
-        self._zone[gid] = np.where(zone == -1, prev, zone)   # beside the chamber: keep the last zone
 
     def residence(self, t_from: float = -np.inf) -> dict:
         """Passes completed from `t_from` on: their number, mean, median, 10th and 90th percentile

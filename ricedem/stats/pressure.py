@@ -113,7 +113,7 @@ class ScreenMap:
                 "peak_pressure_Pa": float(p.max())}
 
 
-@njit(cache=True)
+@njit(inline="always", cache=True)
 def screen_bin(x, y, z, c, s, cx, cy, side, per_face, n_z, z0, z1):
     """Flat bin of one point, -1 outside the screen's height: the face whose outward normal
     (c[m], s[m]) the point projects on most (the first of equals), the strip of the position

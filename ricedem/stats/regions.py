@@ -120,7 +120,7 @@ class Regions:
         return np.bincount(idx[idx >= 0], minlength=self.n)[: self.n]
 
 
-@njit(cache=True)
+@njit(inline="always", cache=True)
 def region_of(x, y, z, z0, dz, n, mode, apothem, c, s, cx, cy):
     """Region index of one point (OUTSIDE for none): the same arithmetic as `inside_screen` and
     the slab test (mode 0: no radial test, 1: circle, 2: polygon with side normals (c, s));

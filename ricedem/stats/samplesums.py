@@ -32,12 +32,13 @@ def check_contacts(body_i, body_j, wall, n_walls, n_grains):
     return OK
 
 
-@njit(cache=True)
-def hist_bin(v, edges):
+@njit(inline="always", cache=True)
+def hist_bin(v, edges, scale):
     """Bin of v in equal-width `edges` (v in [edges[0], edges[-1])): numpy's histogram rule, the
-    estimate from the width corrected against the edges themselves."""
+    estimate (v - edges[0]) * scale, scale = bins / (edges[-1] - edges[0]), corrected against
+    the edges themselves."""
     nb = edges.shape[0] - 1
-    i = int((v - edges[0]) * (nb / (edges[nb] - edges[0])))
+    i = int((v - edges[0]) * scale)
     if i >= nb:
         i = nb - 1
     if v < edges[i]:
@@ -47,8 +48,8 @@ def hist_bin(v, edges):
     return i
 
 
-@njit(cache=True)
-def _histogram_add(v, edges, threshold, counts, stats):
+@njit(inline="always", cache=True)
+def _histogram_add(v, edges, scale, threshold, counts, stats):
     """VelocityHistogram.add for one |vn|: stats = (n, above, overflow)."""
     stats[0] += 1
     if v > threshold:
@@ -56,7 +57,7 @@ def _histogram_add(v, edges, threshold, counts, stats):
     if v >= edges[edges.shape[0] - 1]:
         stats[2] += 1
     elif v >= edges[0]:
-        counts[hist_bin(v, edges)] += 1
+        counts[hist_bin(v, edges, scale)] += 1
 
 
 @njit(cache=True)
@@ -83,6 +84,7 @@ def sample_sums(body_i, body_j, wall, point, normal, fn_in, vt_in, vn, new, slot
     has_slots = n_slots > 0 and slot_i.shape[0] == n
     has_force = force.shape[0] == n and in_part.shape[0] > 0
     has_screen = screen_sum.shape[0] > 0
+    scale = (edges.shape[0] - 1) / (edges[edges.shape[0] - 1] - edges[0])
     for q in range(n):
         bj = body_j[q]
         w = wall[q]
@@ -121,11 +123,11 @@ def sample_sums(body_i, body_j, wall, point, normal, fn_in, vt_in, vn, new, slot
         dsum[key] += vt * dt
         wear[key] += wr
         v = abs(vn[q])
-        _histogram_add(v, edges, threshold, pdf_counts, pdf_stats)
+        _histogram_add(v, edges, scale, threshold, pdf_counts, pdf_stats)
         if has_new:
             newsum[key] += 1.0 if new[q] else 0.0
             if new[q]:
-                _histogram_add(v, edges, threshold, imp_counts, imp_stats)
+                _histogram_add(v, edges, scale, threshold, imp_counts, imp_stats)
         grain_i[body_i[q]] += rate
         if bj >= 0:
             grain_j[bj] += rate
@@ -144,6 +146,56 @@ def sample_sums(body_i, body_j, wall, point, normal, fn_in, vt_in, vn, new, slot
                     prof_j[sj * N_TYPES + c] += rate
 
 
+@njit(cache=True)
+def grain_sums(pos, gid, reg, t, zone, since, presence, counts, done):
+    """The grains' side of a sample: counts[r] += 1 for each grain centre in region r; with
+    grain ids (gid, as long as pos; empty: none) also presence[g] += 1 for those in the chamber
+    and the residence passes. A pass starts when a grain seen below region 1 is next seen in
+    the chamber and ends when it is next seen above region n; a grain that falls back out of
+    the bottom ends its pass unfinished. zone[g] is the grain's zone at its last sample (0
+    below the chamber, 1 in it, 2 above it, -2 unknown; kept while it is beside the chamber),
+    since[g] when it entered from below. done gets the time in the chamber of each pass that
+    ends now (sample times, one sample interval apart), in grain order. Returns (passes ended,
+    grains that fell back out of the bottom)."""
+    track = gid.shape[0] == pos.shape[0]
+    z0 = reg[0]
+    z_top = reg[0] + reg[2] * reg[1]
+    n_done = 0
+    n_back = 0
+    for q in range(pos.shape[0]):
+        r = region_of(pos[q, 0], pos[q, 1], pos[q, 2], reg[0], reg[1], reg[2], reg[3], reg[4], reg[5], reg[6],
+                      reg[7], reg[8])
+        if r >= 0:
+            counts[r] += 1.0
+        if not track:
+            continue
+        g = gid[q]
+        z = pos[q, 2]
+        if r >= 0:
+            presence[g] += 1.0
+            zq = 1
+        elif z < z0:
+            zq = 0
+        elif z >= z_top:
+            zq = 2
+        else:
+            zq = -1
+        prev = zone[g]
+        if prev == 0 and zq == 1:
+            since[g] = t
+        elif prev == 1 and zq == 2:
+            if np.isfinite(since[g]):
+                done[n_done] = t - since[g]
+                n_done += 1
+            since[g] = np.nan
+        elif prev == 1 and zq == 0:
+            n_back += 1
+            since[g] = np.nan
+        if zq != -1:
+            zone[g] = zq
+    return n_done, n_back
+
+
 def part_matrix(torque_parts: dict, n_walls: int) -> np.ndarray:
     """in_part[m, w]: wall w is one of the walls of the m-th driven part."""
     out = np.zeros((len(torque_parts), max(int(n_walls), 1)), np.bool_)
@@ -159,5 +211,5 @@ EMPTY_F = np.zeros(0)
 EMPTY_F2 = np.zeros((0, 3))
 EMPTY_I = np.zeros(0, np.int64)
 EMPTY_B = np.zeros(0, np.bool_)
-__all__ = ["OK", "BAD_WALL", "BAD_GRAIN", "check_contacts", "hist_bin", "sample_sums", "part_matrix",
+__all__ = ["OK", "BAD_WALL", "BAD_GRAIN", "check_contacts", "hist_bin", "sample_sums", "grain_sums", "part_matrix",
            "NO_SCREEN", "EMPTY_F", "EMPTY_F2", "EMPTY_I", "EMPTY_B"]

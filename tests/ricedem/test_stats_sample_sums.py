@@ -141,7 +141,7 @@ def test_hist_bin_is_numpys_bin_on_and_between_the_edges():
     rng = np.random.default_rng(1)
     v = np.concatenate([edges[:-1], np.nextafter(edges[1:], 0), rng.uniform(0, 12, 5000)])
     want = np.searchsorted(edges, v, side="right") - 1
-    assert [hist_bin(x, edges) for x in v] == want.tolist()
+    assert [hist_bin(x, edges, 1200 / 12.0) for x in v] == want.tolist()
 
 
 def test_bad_contacts_are_refused_before_anything_is_added():
@@ -177,3 +177,59 @@ def test_screen_bins_are_the_unrolled_faces_strips_and_bands():
     got = m.bins(p)
     np.testing.assert_array_equal(got, want)
     assert (got == -1).any() and len(np.unique(got)) == 8 * 6 * 16 + 1
+
+
+def _passes_reference(reg, samples):
+    """The residence rule over whole arrays: zones, entries, passes and returns per sample."""
+    zone = np.full(50, -2, np.int8)
+    since = np.full(50, np.nan)
+    passes, returns, presence = [], [], np.zeros(50)
+    for t, gid, pos in samples:
+        greg = reg.index(pos)
+        z = pos[:, 2]
+        zn = np.where(greg >= 0, 1, np.where(z < reg.z0, 0, np.where(z >= reg.z0 + reg.n * reg.dz, 2, -1)))
+        presence += np.bincount(gid[greg >= 0], minlength=50)
+        prev = zone[gid]
+        entered = (prev == 0) & (zn == 1)
+        since[gid[entered]] = t
+        done = (prev == 1) & (zn == 2) & np.isfinite(since[gid])
+        passes += [(t, t - since[g]) for g in gid[done]]
+        back = (prev == 1) & (zn == 0)
+        returns += [t] * int(back.sum())
+        since[gid[done | back]] = np.nan
+        zone[gid] = np.where(zn == -1, prev, zn)
+    return passes, returns, presence
+
+
+def test_grain_zones_give_the_passes_returns_and_presence_of_the_residence_rule():
+    rng = np.random.default_rng(11)
+    cs = _stats(n_grains=50)
+    reg = cs.regions
+    samples = []
+    for k in range(210):                               # 4 chunks of 50 samples and an open one
+        gid = rng.permutation(50)[:40]                  # not every grain seen in every sample
+        r = np.where(rng.random(40) < 0.8, rng.uniform(0, 0.9, 40), 1.5) * APOTHEM   # some beside the chamber
+        a = rng.uniform(0, 2 * np.pi, 40)
+        z = rng.choice([0.03, 0.07, 0.1, 0.15], 40)      # below, in, in, above
+        samples.append((1e-3 * k, gid, np.column_stack([r * np.cos(a), r * np.sin(a), z])))
+    e = np.zeros(0)
+    for t, gid, pos in samples:
+        cs.add_sample(t, e.astype(int), e.astype(int), e.astype(int), np.zeros((0, 3)), e, e, e,
+                      grain_pos=pos, grain_ids=gid)
+    passes, returns, presence = _passes_reference(reg, samples)
+    st = cs.state_dict()
+    got = st["_residence"]
+    assert len(passes) > 20 and len(returns) > 20
+    np.testing.assert_array_equal(got["passes"], np.array(passes).reshape(-1, 2))
+    np.testing.assert_array_equal(got["returns"], returns)
+    np.testing.assert_array_equal(st["_open"]["presence"] + sum(c["presence"] for c in st["_chunks"]), presence)
+    np.testing.assert_array_equal(st["_grains_in"][5], reg.counts(reg.index(samples[5][2])))
+
+
+def test_grain_ids_outside_the_grains_are_refused():
+    cs = _stats(n_grains=50)
+    e = np.zeros(0)
+    with pytest.raises(ValueError, match=r"ContactStatistics.add_sample: grain id outside 0..49"):
+        cs.add_sample(0.0, e.astype(int), e.astype(int), e.astype(int), np.zeros((0, 3)), e, e, e,
+                      grain_pos=np.zeros((2, 3)), grain_ids=np.array([3, 50]))
+    assert cs.state_dict()["t"] == []
