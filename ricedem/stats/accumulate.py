@@ -212,8 +212,11 @@ class ContactStatistics:
         vn = np.ascontiguousarray(vn, dtype=np.float64)
         point = np.ascontiguousarray(point, dtype=np.float64).reshape(-1, 3)
         n = len(fn)
-        for name, a in (("body_i", body_i), ("body_j", body_j), ("vt", vt), ("vn", vn), ("point", point)):
-            if len(a) != n:
+        given = (("body_i", body_i), ("body_j", body_j), ("vt", vt), ("vn", vn), ("point", point),
+                 ("new", new), ("slot_i", slot_i), ("slot_j", slot_j),
+                 ("force", None if force is None else np.reshape(force, (-1, 3))))
+        for name, a in given:
+            if a is not None and len(a) != n:
                 raise ValueError(f"ContactStatistics.add_sample: {name} has {len(a)} rows, fn has {n}")
         if body_j.shape != wall.shape:
             raise ValueError(f"classify: body_j {body_j.shape} and wall {wall.shape} differ in shape")

@@ -233,3 +233,14 @@ def test_grain_ids_outside_the_grains_are_refused():
         cs.add_sample(0.0, e.astype(int), e.astype(int), e.astype(int), np.zeros((0, 3)), e, e, e,
                       grain_pos=np.zeros((2, 3)), grain_ids=np.array([3, 50]))
     assert cs.state_dict()["t"] == []
+
+
+@pytest.mark.parametrize("name", ["new", "slot_i", "slot_j", "force", "normal"])
+def test_an_optional_column_of_the_wrong_length_is_refused(name):
+    """Not silently dropped: a profile, torque or impact column that does not match the sample."""
+    s = _sample(np.random.default_rng(2), n=50)
+    s[name] = s[name][:49]
+    cs = _stats()
+    with pytest.raises(ValueError, match=rf"ContactStatistics.add_sample: {name} has 49 rows, fn has 50"):
+        cs.add_sample(0.0, **s)
+    assert cs.state_dict()["t"] == []
