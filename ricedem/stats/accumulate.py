@@ -229,6 +229,8 @@ class ContactStatistics:
             classify(body_j, wall, self.types_of_walls)          # raises with the wall indices
         if code == SS.BAD_GRAIN:
             raise ValueError(f"ContactStatistics.add_sample: grain index >= n_grains={self.n_grains}")
+        if code == SS.NO_GRAIN:
+            raise ValueError("ContactStatistics.add_sample: a contact's first grain (body_i) is negative")
         size = nr * N_TYPES
         sums = [np.zeros(size) for _ in range(5)]       # count, fn, ds, wear, new
         wear_all = np.zeros(N_TYPES + 1)

@@ -16,19 +16,23 @@ from .contacts import N_TYPES, OTHER, PP, PS
 from .pressure import screen_bin
 from .regions import region_of
 
-OK, BAD_WALL, BAD_GRAIN = 0, 1, 2
+OK, BAD_WALL, BAD_GRAIN, NO_GRAIN = 0, 1, 2, 3
 
 
 @njit(cache=True)
 def check_contacts(body_i, body_j, wall, n_walls, n_grains):
-    """OK, BAD_WALL (a contact without a grain partner and without a valid wall index) or
-    BAD_GRAIN (a grain index >= n_grains), before anything is summed."""
+    """OK, BAD_WALL (a contact without a grain partner and without a valid wall index),
+    BAD_GRAIN (a grain index >= n_grains) or NO_GRAIN (a negative first grain), before anything
+    is summed: the passes index per-grain arrays with them unchecked."""
     for q in range(body_i.shape[0]):
         if body_j[q] < 0 and (wall[q] < 0 or wall[q] >= n_walls):
             return BAD_WALL
     for q in range(body_i.shape[0]):
         if body_i[q] >= n_grains or body_j[q] >= n_grains:
             return BAD_GRAIN
+    for q in range(body_i.shape[0]):
+        if body_i[q] < 0:
+            return NO_GRAIN
     return OK
 
 
@@ -211,5 +215,5 @@ EMPTY_F = np.zeros(0)
 EMPTY_F2 = np.zeros((0, 3))
 EMPTY_I = np.zeros(0, np.int64)
 EMPTY_B = np.zeros(0, np.bool_)
-__all__ = ["OK", "BAD_WALL", "BAD_GRAIN", "check_contacts", "hist_bin", "sample_sums", "grain_sums", "part_matrix",
+__all__ = ["OK", "BAD_WALL", "BAD_GRAIN", "NO_GRAIN", "check_contacts", "hist_bin", "sample_sums", "grain_sums", "part_matrix",
            "NO_SCREEN", "EMPTY_F", "EMPTY_F2", "EMPTY_I", "EMPTY_B"]

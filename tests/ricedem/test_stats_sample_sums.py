@@ -153,6 +153,8 @@ def test_bad_contacts_are_refused_before_anything_is_added():
         cs.add_sample(0.0, [0, 1], [-1, 2], [-1, -1], pts, one, one, one)
     with pytest.raises(ValueError, match="ContactStatistics.add_sample: grain index >= n_grains=300"):
         cs.add_sample(0.0, [0, 300], [1, 2], [-1, -1], pts, one, one, one)
+    with pytest.raises(ValueError, match=r"ContactStatistics.add_sample: a contact's first grain \(body_i\) is negative"):
+        cs.add_sample(0.0, [0, -1], [1, 2], [-1, -1], pts, one, one, one)
     st = cs.state_dict()
     assert st["t"] == [] and st["_count"] == [] and st["_open"] is None
     assert cs.pdf.n == 0 and cs.pdf.counts.sum() == 0
