@@ -85,7 +85,13 @@ class ContactStatistics:
         self._torque: list[np.ndarray] = []
         self._in_part = SS.part_matrix(self.torque_parts, len(self.wall_parts))
         if self.torque_parts:
-            p0, ax = (np.ascontiguousarray(v, np.float64) for v in self.torque_axis)
+            try:
+                p0, ax = (np.ascontiguousarray(v, np.float64) for v in self.torque_axis)
+            except (TypeError, ValueError):
+                p0 = ax = np.zeros(0)
+            if p0.shape != (3,) or ax.shape != (3,):
+                raise ValueError("ContactStatistics: torque_axis must be (point, unit direction) of 3 "
+                                 f"values each with torque_parts; got {torque_axis!r}")
         else:
             p0, ax = np.zeros(3), np.zeros(3)
         self._axis = (p0, ax)
@@ -157,7 +163,29 @@ class ContactStatistics:
                            "returns": np.asarray(self._returns, np.float64)}
         return d
 
+    def _check_state(self, state: dict) -> None:
+        """Refuse a state whose per-grain, histogram, profile or screen arrays do not fit these
+        statistics (another pdf_bins, grain count, slot count or screen map), before anything
+        is taken: the one-pass sums index them unchecked."""
+        want = {"grain": (self.n_grains,), "presence": (self.n_grains,), "profile": (self.n_slots, N_TYPES),
+                "pdf_counts": (int(self.pdf_bins),), "impact_counts": (int(self.pdf_bins),)}
+        if self.screen_map is not None:
+            want["screen"] = tuple(self.screen_map.shape)
+        chunks = list(state.get("_chunks", [])) + ([state["_open"]] if state.get("_open") is not None else [])
+        for c in chunks:
+            for k, shape in want.items():
+                if k in c and np.shape(c[k]) != shape:
+                    raise ValueError(f"ContactStatistics: the saved {k} has shape {np.shape(c[k])}, these "
+                                     f"statistics need {shape} (other parameters or grains than the saved run)")
+        resid = state.get("_residence")
+        if resid is not None:
+            for k in ("zone", "since"):
+                if np.shape(resid[k]) != (self.n_grains,):
+                    raise ValueError(f"ContactStatistics: the saved residence {k} has shape "
+                                     f"{np.shape(resid[k])}, these statistics need ({self.n_grains},)")
+
     def load_state_dict(self, state: dict) -> None:
+        self._check_state(state)
         state = dict(state)
         open_chunk = state.pop("_open", None)
         resid = state.pop("_residence", None)
@@ -224,6 +252,7 @@ class ContactStatistics:
             normal = np.ascontiguousarray(normal, dtype=np.float64).reshape(-1, 3)
             if len(normal) != n:
                 raise ValueError(f"ContactStatistics.add_sample: normal has {len(normal)} rows, fn has {n}")
+        gpos, gid = self._grains(grain_pos, grain_ids)
         code = SS.check_contacts(body_i, body_j, wall, len(self.types_of_walls), self.n_grains)
         if code == SS.BAD_WALL:
             classify(body_j, wall, self.types_of_walls)          # raises with the wall indices
@@ -277,15 +306,6 @@ class ContactStatistics:
             self._chunk_profile += prof_i.reshape(self.n_slots, N_TYPES)
             self._chunk_profile += prof_j.reshape(self.n_slots, N_TYPES)
         if grain_pos is not None:
-            gpos = np.ascontiguousarray(grain_pos, dtype=np.float64).reshape(-1, 3)
-            gid = SS.EMPTY_I
-            if grain_ids is not None:
-                gid = np.ascontiguousarray(grain_ids, dtype=np.int64)
-                if len(gid) != len(gpos):
-                    raise ValueError(f"ContactStatistics.add_sample: grain_ids has {len(gid)} rows, "
-                                     f"grain_pos {len(gpos)}")
-                if len(gid) and (gid.min() < 0 or gid.max() >= self.n_grains):
-                    raise ValueError(f"ContactStatistics.add_sample: grain id outside 0..{self.n_grains - 1}")
             counts = np.zeros(self.regions.n)
             done = np.empty(len(gid))
             n_done, n_back = SS.grain_sums(gpos, gid, self._region_args, float(t), self._zone, self._since,
@@ -297,6 +317,22 @@ class ContactStatistics:
         self.t.append(float(t))
         if len(self.t) - self._chunk_first >= self.chunk_samples:
             self.close_chunk()
+
+    def _grains(self, grain_pos, grain_ids):
+        """The sample's grain centres (n, 3) and ids (empty: none), checked."""
+        if grain_pos is None:
+            return None, SS.EMPTY_I
+        gpos = np.ascontiguousarray(grain_pos, dtype=np.float64)
+        if gpos.ndim != 2 or gpos.shape[1] != 3:
+            raise ValueError(f"ContactStatistics.add_sample: grain_pos must have shape (n, 3), got {gpos.shape}")
+        if grain_ids is None:
+            return gpos, SS.EMPTY_I
+        gid = np.ascontiguousarray(grain_ids, dtype=np.int64)
+        if len(gid) != len(gpos):
+            raise ValueError(f"ContactStatistics.add_sample: grain_ids has {len(gid)} rows, grain_pos {len(gpos)}")
+        if len(gid) and (gid.min() < 0 or gid.max() >= self.n_grains):
+            raise ValueError(f"ContactStatistics.add_sample: grain id outside 0..{self.n_grains - 1}")
+        return gpos, gid
 
     def residence(self, t_from: float = -np.inf) -> dict:
         """Passes completed from `t_from` on: their number, mean, median, 10th and 90th percentile

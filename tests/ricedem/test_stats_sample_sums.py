@@ -231,10 +231,41 @@ def test_grain_zones_give_the_passes_returns_and_presence_of_the_residence_rule(
 def test_grain_ids_outside_the_grains_are_refused():
     cs = _stats(n_grains=50)
     e = np.zeros(0)
+    one = np.ones(1)
     with pytest.raises(ValueError, match=r"ContactStatistics.add_sample: grain id outside 0..49"):
-        cs.add_sample(0.0, e.astype(int), e.astype(int), e.astype(int), np.zeros((0, 3)), e, e, e,
+        cs.add_sample(0.0, [0], [1], [-1], np.zeros((1, 3)), one, one, one,
                       grain_pos=np.zeros((2, 3)), grain_ids=np.array([3, 50]))
-    assert cs.state_dict()["t"] == []
+    with pytest.raises(ValueError, match=r"grain_pos must have shape \(n, 3\), got \(3, 2\)"):
+        cs.add_sample(0.0, [0], [1], [-1], np.zeros((1, 3)), one, one, one, grain_pos=np.zeros((3, 2)))
+    st = cs.state_dict()
+    assert st["t"] == [] and st["_count"] == [] and cs.pdf.n == 0 and st["_open"] is None
+
+
+def test_a_saved_state_that_does_not_fit_is_refused_before_anything_is_taken():
+    """Another pdf_bins or grain count: the one-pass sums would index the saved arrays past
+    their ends."""
+    s = _sample(np.random.default_rng(4), n=300, n_grains=300)
+    cs = _stats()
+    cs.add_sample(0.0, **s)
+    saved = cs.state_dict()
+    other = ContactStatistics(cs.regions, PARTS, 300, 1e-5, n_slots=5, screen_map=cs.screen_map,
+                              pdf_bins=10, torque_parts={"shaft": [0]}, torque_axis=((0, 0, 0), (0, 0, 1)))
+    with pytest.raises(ValueError, match=r"ContactStatistics: the saved pdf_counts has shape \(1200,\), "
+                                         r"these statistics need \(10,\)"):
+        other.load_state_dict(saved)
+    assert other.state_dict()["t"] == [] and len(other.pdf.counts) == 10
+    fewer = _stats(n_grains=200)
+    with pytest.raises(ValueError, match=r"the saved grain has shape \(300,\), these statistics need \(200,\)"):
+        fewer.load_state_dict(saved)
+    same = _stats()
+    same.load_state_dict(saved)                          # a fitting state still loads
+    assert same.state_dict()["t"] == [0.0]
+
+
+def test_torque_parts_need_a_point_and_direction_of_three_values():
+    with pytest.raises(ValueError, match=r"ContactStatistics: torque_axis must be \(point, unit direction\)"):
+        ContactStatistics(Regions(z0=0.0), PARTS, 1, 1e-5, torque_parts={"shaft": [0]},
+                          torque_axis=((0.0, 0.0), (0.0, 0.0, 1.0)))
 
 
 @pytest.mark.parametrize("name", ["new", "slot_i", "slot_j", "force", "normal"])
