@@ -7,6 +7,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .kernels.common import W_MESH
+
 
 @njit(parallel=True, cache=True)
 def pair_rows(act, pi, pj, spos, srad, sbody, body_id, pfn, pvt, pvn, pnew,
@@ -56,7 +58,7 @@ def wall_rows(we, owner, off, wc_wall, wc_elem, wall_type, tri_offset, sbody, bo
         body_i[r] = body_id[sbody[s]]
         body_j[r] = -1
         wall[r] = w
-        element[r] = wc_elem[k] - tri_offset[w] if wall_type[w] == 2 else -1
+        element[r] = wc_elem[k] - tri_offset[w] if wall_type[w] == W_MESH else -1
         sph_i[r] = s
         sph_j[r] = -1
         for c in range(3):

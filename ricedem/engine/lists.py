@@ -68,7 +68,7 @@ def touch_rebuild(st, dmax: float, pairs: bool = True, walls: bool = True) -> bo
     static = False
     if walls:
         if st.moving_walls:
-            if any(st.wall_type[i] != 2 for i in st.moving_idx):     # moving planes, cylinders
+            if any(st.wall_type[i] != K.W_MESH for i in st.moving_idx):     # moving planes, cylinders
                 if dmax + wall_disp(st, meshes=False) > st.skin:
                     return True
             frames = mesh_frames(st, st.skin * _SHAVE)
@@ -154,7 +154,7 @@ def relative_bound(st, dmax: float, pairs: bool = True, walls: bool = True) -> f
         if st.W and dmax > st.skin:            # static walls: the sphere's own displacement
             return dmax
         if st.moving_walls:
-            if any(st.wall_type[i] != 2 for i in st.moving_idx):     # moving planes, cylinders
+            if any(st.wall_type[i] != K.W_MESH for i in st.moving_idx):     # moving planes, cylinders
                 b = dmax + wall_disp(st, meshes=False)
                 if b > st.skin:
                     return b

@@ -14,9 +14,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .kernels.common import W_CYL, W_MESH, W_PLANE
 from .kernels.wall import plane_distance
-
-W_PLANE, W_CYL, W_MESH = 0, 1, 2
 
 
 @njit(inline="always", cache=True)

@@ -16,9 +16,10 @@ from ..geometry import TriMesh, rotation_matrix
 from ..plugins import PluginError, load_callable
 from ..scene import SceneError
 from . import neighbors as NB
+from .kernels.common import W_CYL, W_MESH, W_PLANE
 from .skin import FRAME_WIDTH
 
-W_TYPES = {"plane": 0, "cylinder": 1, "mesh": 2}
+W_TYPES = {"plane": W_PLANE, "cylinder": W_CYL, "mesh": W_MESH}
 _ZERO3 = np.zeros(3)      # shared constants of update_walls: never written to
 _EYE3 = np.eye(3)
 
@@ -105,7 +106,7 @@ def build_walls(st, walls: list[dict], fname: str, midx: dict) -> None:
     st.moving_idx = [i for i, w in enumerate(walls) if w["motion"]]
     st.tri_wear = np.zeros(ntri)
     st.has_mesh = ntri > 0
-    st.analytic_walls = np.array([i for i in range(st.W) if st.wall_type[i] != 2], np.int64)
+    st.analytic_walls = np.array([i for i in range(st.W) if st.wall_type[i] != W_MESH], np.int64)
     st.moving_walls = any(w["motion"] for w in walls)
     # angle of each rotating wall at its motion start (rad); a warm start sets it so that the
     # rotor stays where the saved state had it relative to the grains
@@ -187,7 +188,7 @@ def update_walls(st, walls: list[dict], t: float, only_moving: bool = False) -> 
 
 
 def _disp(st, i: int, diag: float) -> float:
-    if st.wall_type[i] == 2:
+    if st.wall_type[i] == W_MESH:
         s, ref = st.wall_state[i].tolist(), st.wall_state_ref[i].tolist()
         da = abs(s[0] - ref[0])
         dm = 2.0 * st.wall_rmax[i] * math.sin(min(da, math.pi) / 2.0)
@@ -202,7 +203,7 @@ def wall_disp(st, meshes: bool = True) -> float:
     m = 0.0
     diag = math.dist(st.hi, st.lo)
     for i in st.moving_idx:          # static walls do not move between updates
-        if meshes or st.wall_type[i] != 2:
+        if meshes or st.wall_type[i] != W_MESH:
             m = max(m, _disp(st, i, diag))
     return m
 
@@ -218,7 +219,7 @@ def mesh_frames(st, skin: float) -> np.ndarray:
     |d'| <= |d| (1 + 2 sin(da / 2)) + 2 reach sin(da / 2) + |off_now - off_ref|."""
     frames: dict = {}
     for i in st.moving_idx:
-        if st.wall_type[i] != 2:
+        if st.wall_type[i] != W_MESH:
             continue
         rot, _, _, _, u, c, _ = st.motion_cache[i][1]     # set by update_walls
         s, ref = st.wall_state[i], st.wall_state_ref[i]
