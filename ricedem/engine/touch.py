@@ -280,7 +280,7 @@ def pair_pass(spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny,
     for k in prange(BLOCKS):           # the cubes to search dealt out in turn
         for m in range(k, todo.shape[0], BLOCKS):
             a = todo[m]
-            res[a] = _cube_pairs(np.int64(a), spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny, nz,
+            res[a] = _cube_pairs(a, spos, sref, disp2, srad, sbody, start, members, occ, slot, nx, ny, nz,
                                  sp2, hs2, sk2, box, pstart, pj, budget)
     code = NONE
     for a in range(start.shape[0] - 1):

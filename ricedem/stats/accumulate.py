@@ -247,7 +247,7 @@ class ContactStatistics:
             if a is not None and len(a) != n:
                 raise ValueError(f"ContactStatistics.add_sample: {name} has {len(a)} rows, fn has {n}")
         if body_j.shape != wall.shape:
-            raise ValueError(f"classify: body_j {body_j.shape} and wall {wall.shape} differ in shape")
+            classify(body_j, wall, self.types_of_walls)          # raises with both shapes
         if normal is not None:
             normal = np.ascontiguousarray(normal, dtype=np.float64).reshape(-1, 3)
             if len(normal) != n:
@@ -278,7 +278,7 @@ class ContactStatistics:
             if use_slots else SS.EMPTY_I,
             np.ascontiguousarray(force, np.float64).reshape(-1, 3) if use_force else SS.EMPTY_F2,
             self.types_of_walls, self._region_args, self.k, self.h, self.dt, self.wall_shift,
-            self.pdf.edges, self.pdf.threshold, self._in_part, *self._axis,
+            self.pdf.edges, self.pdf.scale, self.pdf.threshold, self._in_part, *self._axis,
             self._screen_args, self.n_slots if use_slots else 0,
             *sums, wear_all, self.pdf.counts, pdf_stats, self.impact.counts, imp_stats,
             grain_i, grain_j, torque, screen, prof_i, prof_j)

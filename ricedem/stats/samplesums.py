@@ -15,6 +15,7 @@ from numba import njit
 from .contacts import N_TYPES, OTHER, PP, PS
 from .pressure import screen_bin
 from .regions import region_of
+from .velocity import add_value
 
 OK, BAD_WALL, BAD_GRAIN, NO_GRAIN = 0, 1, 2, 3
 
@@ -36,37 +37,9 @@ def check_contacts(body_i, body_j, wall, n_walls, n_grains):
     return OK
 
 
-@njit(inline="always", cache=True)
-def hist_bin(v, edges, scale):
-    """Bin of v in equal-width `edges` (v in [edges[0], edges[-1])): numpy's histogram rule, the
-    estimate (v - edges[0]) * scale, scale = bins / (edges[-1] - edges[0]), corrected against
-    the edges themselves."""
-    nb = edges.shape[0] - 1
-    i = int((v - edges[0]) * scale)
-    if i >= nb:
-        i = nb - 1
-    if v < edges[i]:
-        i -= 1
-    elif i != nb - 1 and v >= edges[i + 1]:
-        i += 1
-    return i
-
-
-@njit(inline="always", cache=True)
-def _histogram_add(v, edges, scale, threshold, counts, stats):
-    """VelocityHistogram.add for one |vn|: stats = (n, above, overflow)."""
-    stats[0] += 1
-    if v > threshold:
-        stats[1] += 1
-    if v >= edges[edges.shape[0] - 1]:
-        stats[2] += 1
-    elif v >= edges[0]:
-        counts[hist_bin(v, edges, scale)] += 1
-
-
 @njit(cache=True)
 def sample_sums(body_i, body_j, wall, point, normal, fn_in, vt_in, vn, new, slot_i, slot_j, force,
-                types_of_walls, reg, k, h, dt, wall_shift, edges, threshold, in_part, p0, ax,
+                types_of_walls, reg, k, h, dt, wall_shift, edges, scale, threshold, in_part, p0, ax,
                 screen, n_slots,
                 count, fsum, dsum, wear, newsum, wear_all, pdf_counts, pdf_stats, imp_counts,
                 imp_stats, grain_i, grain_j, torque, screen_sum, prof_i, prof_j):
@@ -88,7 +61,6 @@ def sample_sums(body_i, body_j, wall, point, normal, fn_in, vt_in, vn, new, slot
     has_slots = n_slots > 0 and slot_i.shape[0] == n
     has_force = force.shape[0] == n and in_part.shape[0] > 0
     has_screen = screen_sum.shape[0] > 0
-    scale = (edges.shape[0] - 1) / (edges[edges.shape[0] - 1] - edges[0])
     for q in range(n):
         bj = body_j[q]
         w = wall[q]
@@ -127,11 +99,11 @@ def sample_sums(body_i, body_j, wall, point, normal, fn_in, vt_in, vn, new, slot
         dsum[key] += vt * dt
         wear[key] += wr
         v = abs(vn[q])
-        _histogram_add(v, edges, scale, threshold, pdf_counts, pdf_stats)
+        add_value(v, edges, scale, threshold, pdf_counts, pdf_stats)
         if has_new:
             newsum[key] += 1.0 if new[q] else 0.0
             if new[q]:
-                _histogram_add(v, edges, scale, threshold, imp_counts, imp_stats)
+                add_value(v, edges, scale, threshold, imp_counts, imp_stats)
         grain_i[body_i[q]] += rate
         if bj >= 0:
             grain_j[bj] += rate
@@ -215,5 +187,5 @@ EMPTY_F = np.zeros(0)
 EMPTY_F2 = np.zeros((0, 3))
 EMPTY_I = np.zeros(0, np.int64)
 EMPTY_B = np.zeros(0, np.bool_)
-__all__ = ["OK", "BAD_WALL", "BAD_GRAIN", "NO_GRAIN", "check_contacts", "hist_bin", "sample_sums", "grain_sums", "part_matrix",
+__all__ = ["OK", "BAD_WALL", "BAD_GRAIN", "NO_GRAIN", "check_contacts", "sample_sums", "grain_sums", "part_matrix",
            "NO_SCREEN", "EMPTY_F", "EMPTY_F2", "EMPTY_I", "EMPTY_B"]

@@ -7,6 +7,7 @@ counted exactly, not read off the histogram.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 BREAKAGE_SPEED = 10.0  # m/s
 
@@ -25,12 +26,17 @@ class VelocityHistogram:
         self.threshold = threshold
 
     def add(self, vn) -> None:
-        v = np.abs(np.asarray(vn, dtype=np.float64))
-        self.n += v.size
-        self.above += int(np.count_nonzero(v > self.threshold))
-        self.overflow += int(np.count_nonzero(v >= self.edges[-1]))
-        c, _ = np.histogram(v[v < self.edges[-1]], bins=self.edges)
-        self.counts += c
+        v = np.ascontiguousarray(np.abs(np.asarray(vn, dtype=np.float64)).ravel())
+        stats = np.zeros(3, np.int64)
+        _add_values(v, self.edges, self.scale, self.threshold, self.counts, stats)
+        self.n += int(stats[0])
+        self.above += int(stats[1])
+        self.overflow += int(stats[2])
+
+    @property
+    def scale(self) -> float:
+        """Bins per unit of v: `hist_bin`'s first estimate of a bin."""
+        return (len(self.edges) - 1) / (self.edges[-1] - self.edges[0])
 
     @property
     def centers(self) -> np.ndarray:
@@ -51,3 +57,37 @@ class VelocityHistogram:
 
     def mean(self) -> float:
         return float((self.counts * self.centers).sum() / max(self.counts.sum(), 1))
+
+
+@njit(inline="always", cache=True)
+def hist_bin(v, edges, scale):
+    """Bin of v in equal-width `edges` (v in [edges[0], edges[-1])): numpy's histogram rule, the
+    estimate (v - edges[0]) * scale, scale = bins / (edges[-1] - edges[0]), corrected against
+    the edges themselves."""
+    nb = edges.shape[0] - 1
+    i = int((v - edges[0]) * scale)
+    if i >= nb:
+        i = nb - 1
+    if v < edges[i]:
+        i -= 1
+    elif i != nb - 1 and v >= edges[i + 1]:
+        i += 1
+    return i
+
+
+@njit(inline="always", cache=True)
+def add_value(v, edges, scale, threshold, counts, stats):
+    """VelocityHistogram.add for one |v| (v >= 0): stats = (n, above, overflow) to add to."""
+    stats[0] += 1
+    if v > threshold:
+        stats[1] += 1
+    if v >= edges[edges.shape[0] - 1]:
+        stats[2] += 1
+    elif v >= edges[0]:
+        counts[hist_bin(v, edges, scale)] += 1
+
+
+@njit(cache=True)
+def _add_values(v, edges, scale, threshold, counts, stats):
+    for q in range(v.shape[0]):
+        add_value(v[q], edges, scale, threshold, counts, stats)

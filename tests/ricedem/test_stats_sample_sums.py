@@ -7,7 +7,7 @@ import pytest
 from ricedem.stats import ContactStatistics, Regions
 from ricedem.stats.contacts import N_TYPES, OTHER, PP, PS, wall_types
 from ricedem.stats.pressure import ScreenMap
-from ricedem.stats.samplesums import hist_bin
+from ricedem.stats.velocity import hist_bin
 
 APOTHEM = 17.865e-3
 PARTS = ["shaft", "ribs", "screen", "hopper", "screw"]
