@@ -567,3 +567,41 @@ def test_a_clump_spinning_about_a_principal_axis_turns_by_omega_t(half_angle):
     want = math.remainder(w * n * dt, 2 * math.pi)
     assert abs(math.remainder(turned - want, 2 * math.pi)) < 1e-11 * max(1.0, abs(w * n * dt))
     assert np.allclose(sim.bomega[0], [0, 0, w], rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("clumps", [True, False])
+def test_half_kick_returns_the_largest_displacement_of_the_active_spheres(clumps):
+    """first_half returns max |d|^2 over the spheres of active bodies, the number the rebuild
+    test starts from, and writes every such sphere's |d|^2; an inactive body's spheres keep
+    whatever disp2 they had (here larger than any active one), and its state is not moved."""
+    from ricedem.engine import kernels as K
+    rng = np.random.default_rng(7)
+    B, per = 500, (5 if clumps else 1)
+    S = B * per
+    active = rng.random(B) < 0.8
+    bpos = rng.random((B, 3))
+    bvel = rng.normal(size=(B, 3))
+    bL = rng.normal(size=(B, 3)) * 1e-9
+    bomega = np.zeros((B, 3))
+    q = rng.normal(size=(B, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    bF = rng.normal(size=(B, 3)) * 1e-3
+    bT = rng.normal(size=(B, 3)) * 1e-7
+    bmass = np.full(B, 2e-5)
+    binert = np.tile([1e-11, 5e-11, 5.2e-11], (B, 1))
+    bs_start = np.arange(0, S + 1, per)
+    soff = rng.normal(size=(S, 3)) * 1e-3 if clumps else np.zeros((S, 3))
+    spos = np.zeros((S, 3))
+    svel = np.zeros((S, 3))
+    sref = bpos.repeat(per, axis=0) + rng.normal(size=(S, 3)) * 1e-3
+    disp2 = np.zeros(S)
+    sphere_active = active.repeat(per)
+    disp2[~sphere_active] = 1.0                  # stale, far above any active |d|^2 here
+    before = bpos[~active].copy()
+    got = K.first_half(clumps, True, active, bpos, bvel, bL, bomega, q, bF, bT, bmass, binert,
+                       bs_start, soff, spos, svel, sref, disp2, np.array([0.0, 0.0, -9.81]), 3e-5)
+    d2 = ((spos - sref) ** 2).sum(axis=1)
+    assert np.array_equal(disp2[sphere_active], d2[sphere_active])
+    assert np.all(disp2[~sphere_active] == 1.0)
+    assert got == d2[sphere_active].max() and got > 0.0
+    assert np.array_equal(bpos[~active], before)

@@ -13,14 +13,21 @@ def _rotmat(q0, q1, q2, q3):
 
 
 @njit(inline="always", cache=True)
-def _omega_world(q0, q1, q2, q3, Lx, Ly, Lz, i0, i1, i2):
-    """omega = R diag(1/I) R^T L (principal moments I in the body frame)."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotmat(q0, q1, q2, q3)
+def _omega_of(r00, r01, r02, r10, r11, r12, r20, r21, r22, Lx, Ly, Lz, i0, i1, i2):
+    """omega = R diag(1/I) R^T L for the rotation matrix R (principal moments I in the body
+    frame)."""
     bx = (r00 * Lx + r10 * Ly + r20 * Lz) / i0
     by = (r01 * Lx + r11 * Ly + r21 * Lz) / i1
     bz = (r02 * Lx + r12 * Ly + r22 * Lz) / i2
     return (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
             r20 * bx + r21 * by + r22 * bz)
+
+
+@njit(inline="always", cache=True)
+def _omega_world(q0, q1, q2, q3, Lx, Ly, Lz, i0, i1, i2):
+    """omega = R diag(1/I) R^T L (principal moments I in the body frame)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotmat(q0, q1, q2, q3)
+    return _omega_of(r00, r01, r02, r10, r11, r12, r20, r21, r22, Lx, Ly, Lz, i0, i1, i2)
 
 
 @njit(inline="always", cache=True)
@@ -97,16 +104,19 @@ def first_half(clumps, grav, active, bpos, bvel, bL, bomega, bquat, bF, bT, bmas
             q2 = bquat[b, 2]
             q3 = bquat[b, 3]
             # implicit-midpoint-like update: omega at the half rotation, then the full rotation
-            wx, wy, wz = _omega_world(q0, q1, q2, q3, Lx, Ly, Lz, i0, i1, i2)
-            h0, h1, h2, h3 = _qrot(q0, q1, q2, q3, wx, wy, wz, hdt)
-            wx, wy, wz = _omega_world(h0, h1, h2, h3, Lx, Ly, Lz, i0, i1, i2)
-            q0, q1, q2, q3 = _qrot(q0, q1, q2, q3, wx, wy, wz, dt)
+            # (a loop of two, not two copies: half the code for Numba to compile, the same
+            # operations)
+            h0, h1, h2, h3 = q0, q1, q2, q3
+            for it in range(2):
+                wx, wy, wz = _omega_world(h0, h1, h2, h3, Lx, Ly, Lz, i0, i1, i2)
+                h0, h1, h2, h3 = _qrot(q0, q1, q2, q3, wx, wy, wz, hdt if it == 0 else dt)
+            q0, q1, q2, q3 = h0, h1, h2, h3
             bquat[b, 0] = q0
             bquat[b, 1] = q1
             bquat[b, 2] = q2
             bquat[b, 3] = q3
-            wx, wy, wz = _omega_world(q0, q1, q2, q3, Lx, Ly, Lz, i0, i1, i2)
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotmat(q0, q1, q2, q3)
+            wx, wy, wz = _omega_of(r00, r01, r02, r10, r11, r12, r20, r21, r22, Lx, Ly, Lz, i0, i1, i2)
         else:
             ii = 1.0 / binert[b, 0]
             wx = Lx * ii
@@ -150,7 +160,15 @@ def first_half(clumps, grav, active, bpos, bvel, bL, bomega, bquat, bF, bT, bmas
             ddz = sz - sref[s, 2]
             d2 = ddx * ddx + ddy * ddy + ddz * ddz
             disp2[s] = d2
-            dmax2 = max(dmax2, d2)
+    # the largest displacement in a loop of its own: as a reduction of the loop above, Numba's
+    # parfor analysis copies the function's whole scope for every statement that feeds it
+    # (first_half compiled in 9.7 s, in 3.5 s this way; docs/performance.md, "Compilation")
+    for b in prange(B):
+        m = 0.0
+        if active[b]:
+            for s in range(bs_start[b], bs_start[b + 1]):
+                m = max(m, disp2[s])
+        dmax2 = max(dmax2, m)
     return dmax2
 
 
