@@ -1,5 +1,6 @@
 """Shared by the force kernels: fast-math flags, wall types, the accumulator layout and the
-contact of two surfaces (`contact_force`, inlined into both force kernels)."""
+contact of two surfaces (`contact_force`: inlined into the pair kernel, called by the sphere
+kernel through `wall._wall_contact`)."""
 import math
 
 from numba import njit
