@@ -1,6 +1,5 @@
 """Shared by the force kernels: fast-math flags, wall types, the accumulator layout and the
-contact of two surfaces (`contact_force`: inlined into the pair kernel, called by the sphere
-kernel through `wall._wall_contact`)."""
+contact of two surfaces (`contact_force`, inlined into both force kernels)."""
 import math
 
 from numba import njit

@@ -112,16 +112,6 @@ def _share_vertex(t, q, tri_vid):
     return False
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _wall_contact(tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, h0, h1, h2,
-                  Estar, Gstar, gam_n, gam_t, mu, mur, r, mstar, arm, inv_ii, attract, dt):
-    """`contact_force` of a sphere on a wall, as a called function (not inlined into
-    sphere_forces): Numba compiles the sphere kernel in 12 s instead of 18 this way, and a
-    step's few thousand wall contacts pay a call each (docs/performance.md, "Compilation")."""
-    return contact_force(tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, h0, h1, h2,
-                         Estar, Gstar, gam_n, gam_t, mu, mur, r, mstar, arm, arm, inv_ii, 0.0, attract, dt)
-
-
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def sphere_forces(tang, cap, roll, wear, share, has_mesh, hstart, hlist, acc,
                   wstart, wc_wall, wc_elem, whist, wside,
@@ -366,12 +356,13 @@ def sphere_forces(tang, cap, roll, wear, share, has_mesh, hstart, hlist, acc,
             mw = bmass[b]
             if share:
                 mw *= wshare[e]
-            cfx, cfy, cfz, h0, h1, h2, fnm, vtm, vn, rx, ry, rz, ratio = _wall_contact(
+            cfx, cfy, cfz, h0, h1, h2, fnm, vtm, vn, rx, ry, rz, ratio = contact_force(
                 tang, cap, roll, delta, nx, ny, nz, vrx, vry, vrz,
                 wix - wall_om[w, 0], wiy - wall_om[w, 1], wiz - wall_om[w, 2],
                 whist[e, 0], whist[e, 1], whist[e, 2],
                 tab[a, c, _E], tab[a, c, _G], tab[a, c, _GN], tab[a, c, _GT], tab[a, c, _MU],
-                tab[a, c, _MUR], r, mw, arm, binvI[b], attract, dt)
+                tab[a, c, _MUR],
+                r, mw, arm, arm, binvI[b], 0.0, attract, dt)
             whist[e, 0] = h0
             whist[e, 1] = h1
             whist[e, 2] = h2
