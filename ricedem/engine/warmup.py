@@ -1,6 +1,6 @@
 """Compile the two force kernels in a second process while this one compiles the rest of a step.
 
-With an empty Numba cache the mill's first step costs about 50 s on the project's 2-core
+With an empty Numba cache the mill's first step costs about 42 s on the project's 2-core
 machine, 24 s of it in `pair_forces` and `sphere_forces` (docs/performance.md,
 "Compilation"). `start(sim)` hands those two to a second interpreter
 (`python -m ricedem.engine.compile_helper`) that builds the same scene and calls
