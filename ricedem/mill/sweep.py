@@ -219,6 +219,15 @@ def _job(a):
     return run_one(settings.get("rpm"), out_dir, scene, fidelity, list(sets) + extra, threads, duration)
 
 
+def submission_order(points: list[dict]) -> list[int]:
+    """The order in which the grid's runs are handed to the pool: the fastest shaft first
+    (stable otherwise). A faster mill costs more per step (more rebuilds and contacts), and
+    with more runs than cores the run left alone at the end gets every core, where the second
+    core adds about half a core (docs/performance.md, "Where a mill step goes"): so the
+    cheapest run should be that one (longest-first scheduling). Without `rpm`, grid order."""
+    return sorted(range(len(points)), key=lambda i: -float(points[i].get("rpm", 0.0)))
+
+
 def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, sets=(), jobs=None,
              duration=None, backend="auto", scheduler=None, log=print, progress=False,
              progress_stream=None) -> dict:
@@ -273,8 +282,10 @@ def run_grid(grid: dict[str, list], out: Path, *, scene=None, fidelity=None, set
             with bar.external_write():
                 log(msg)
 
+    order = submission_order(points)
     try:
-        for i, res, exc in run_jobs(_job, args, backend=be, jobs=jobs, scheduler=scheduler):
+        for pos, res, exc in run_jobs(_job, [args[i] for i in order], backend=be, jobs=jobs, scheduler=scheduler):
+            i = order[pos]
             if exc is not None:
                 errors.append(f"{_label(points[i].get('rpm'), [f'{k}={v}' for k, v in points[i].items() if k != 'rpm'])}: {exc}")
                 say(f"failed: {errors[-1]}")

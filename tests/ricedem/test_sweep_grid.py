@@ -130,3 +130,26 @@ def test_sweep_on_a_local_dask_cluster_with_a_worker_killed(scene, tmp_path):
     assert all(e is None for _, e in done.values())
     for v in grid["materials.rice.density"]:
         assert (out / f"materials.rice.density={v}" / "summary.json").exists()
+
+
+def test_the_fastest_shaft_is_handed_to_the_pool_first():
+    """Longest first: the run left alone on every core at the end of a sweep is the cheapest
+    (the slowest shaft); grids without rpm keep their order, equal speeds theirs."""
+    from ricedem.mill.sweep import submission_order
+    pts = [{"rpm": 700.0}, {"rpm": 1050.0}, {"rpm": 1400.0}]
+    assert submission_order(pts) == [2, 1, 0]
+    pts = [{"rpm": 1400.0, "x": "a"}, {"rpm": 700.0, "x": "a"}, {"rpm": 1400.0, "x": "b"}]
+    assert submission_order(pts) == [0, 2, 1]
+    assert submission_order([{"materials.rice.density": "1000"}, {"materials.rice.density": "2000"}]) == [0, 1]
+
+
+def test_results_keep_the_grid_order_whatever_the_submission_order(scene, tmp_path, monkeypatch):
+    """The runs go to the pool in another order; sweep.json still lists each result at its grid
+    point (the failing point, last in the grid and first submitted, is reported as the last)."""
+    import ricedem.mill.sweep as sw
+    monkeypatch.setattr(sw, "submission_order", lambda points: list(range(len(points)))[::-1])
+    res = run_grid({"materials.rice.density": ["1000", "2000", "-5"]}, tmp_path / "sw", scene=str(scene),
+                   jobs=1, log=None)
+    assert [r["settings"]["materials.rice.density"] for r in res["runs"]] == ["1000", "2000", "-5"]
+    assert [r["ok"] for r in res["runs"]] == [True, True, False]
+    assert len(res["errors"]) == 1 and "density=-5" in res["errors"][0]
