@@ -101,12 +101,14 @@ def test_sweep_progress_lines_with_a_fake_job(tmp_path, monkeypatch):
     log, msgs = io.StringIO(), []
     res = sweep_mod.run_sweep([700, 1050, 1400, 1750], out, jobs=1, backend="serial", log=msgs.append,
                               progress=True, progress_stream=log)
-    assert calls == [700.0, 1050.0, 1400.0, 1750.0]   # the reused run is still handed to the job (it returns at once)
+    # the fastest shaft first (submission_order); the reused run is still handed to the job (it
+    # returns at once)
+    assert calls == [1750.0, 1400.0, 1050.0, 700.0]
     got = [re.sub(r", \d+ s elapsed, ETA (\d+ s|\?)$", "", ln) for ln in lines(log)]   # the times vary
     assert got == [
         "ricedem sweep: 1/4 runs done (1 reused), 1 running, 2 left",
-        "ricedem sweep: 2/4 runs done (1 reused, 1 failed), 1 running, 1 left",
-        "ricedem sweep: 3/4 runs done (1 reused, 1 failed), 1 running, 0 left",
+        "ricedem sweep: 2/4 runs done (1 reused), 1 running, 1 left",
+        "ricedem sweep: 3/4 runs done (1 reused), 1 running, 0 left",
         "ricedem sweep: 4/4 runs done (1 reused, 1 failed), 0 running, 0 left",
         "ricedem sweep: 4/4 runs done (1 reused, 1 failed) in 0 s",
     ]
