@@ -42,7 +42,7 @@ KERNELS = ("first_half", "pair_forces", "sphere_forces", "second_half")
 def save_inputs(path, seen):
     """The recorded arguments of each kernel, for the other trees' children."""
     out = {}
-    for name, (_k, _n, args) in seen.items():
+    for name, (_k, args) in seen.items():
         for i, a in enumerate(args):
             tag = "a" if isinstance(a, np.ndarray) else type(a).__name__
             out[f"{name}|{i}|{tag}"] = np.asarray(a)
@@ -78,7 +78,7 @@ def child(kernels, threads, spinup, calls, out_npz, inputs):
     def record(kernel, nflags, *args):
         name = kernel.py_func.__name__
         if name not in seen:
-            seen[name] = (kernel, nflags, [a.copy() if isinstance(a, np.ndarray) else a for a in args])
+            seen[name] = (kernel, [a.copy() if isinstance(a, np.ndarray) else a for a in args])
         return plain(kernel, nflags, *args)
 
     K.call = record
@@ -88,11 +88,12 @@ def child(kernels, threads, spinup, calls, out_npz, inputs):
     given = {}
     if inputs and Path(inputs).exists():
         given = load_inputs(inputs)
-    elif inputs:
+    elif inputs:                         # the first child: its inputs are the ones all use
         save_inputs(inputs, seen)
+        given = {n: a for n, (_k, a) in seen.items()}
     rows, arrays = {}, {}
     for name in kernels:
-        kernel, nflags, args = seen[name]
+        kernel, args = seen[name]
         shared = name in given and len(given[name]) == len(args)
         if shared:                       # the first tree's state, where the signatures agree
             args = given[name]
