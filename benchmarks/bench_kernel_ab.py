@@ -1,9 +1,11 @@
 """One step kernel of the mill in two (or more) source trees: its compile time and its cost per
 call, measured in alternating processes from the same state, and whether the trees' kernels
-give the same numbers.
+give the same numbers; or, with one tree and several thread counts, how each kernel alone
+scales with the threads.
 
     python benchmarks/bench_kernel_ab.py --trees /tmp/base . [--kernels first_half sphere_forces]
-        [--threads 2] [--repeat 2] [--calls 50] [--json out.json]
+        [--threads 2] [--repeat 2] [--calls 50] [--flush] [--json out.json]
+    python benchmarks/bench_kernel_ab.py --trees . --kernels all --threads 1 2 --repeat 1
 
 A tree is a checkout of this repository (`git worktree add /tmp/base <commit>` makes one).
 Each (repeat, tree) runs a child process with that tree first on PYTHONPATH and its own
@@ -19,6 +21,14 @@ start-up is paid before). It times --calls calls of the compiled copy, seven tim
 and spread, ms per call), on copies of the recorded arguments, and writes the arrays after one
 call from those inputs, which the parent compares between trees (bitwise, or the largest
 difference relative to the array's largest value).
+
+Besides the step kernels, the rule's (touch.cube_pass, touch.pair_pass) and the rebuild's
+largest (neighbors.scan_pairs, wall_candidates, transfer_pairs, bin_triangles) can be asked
+for; the child steps until each was called once (at most 80 steps). With several --threads
+the child times each kernel at each count in turn (seven rounds), in the one thread pool, and
+the table gives each count's time against the first's (the kernel alone, on inputs it has just
+read: compare with its scaling inside a step, `bench_mill_step.py`). --flush writes a 64 MB
+array before every timed call (not timed), so that each call starts from a cold cache.
 """
 from __future__ import annotations
 
@@ -36,7 +46,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import cpu_name  # noqa: E402
 
-KERNELS = ("first_half", "pair_forces", "sphere_forces", "second_half")
+STEP_KERNELS = ("first_half", "pair_forces", "sphere_forces", "second_half")     # through kernels.call
+MODULE_KERNELS = {"cube_pass": "touch", "pair_pass": "touch", "scan_pairs": "neighbors",
+                  "wall_candidates": "neighbors", "transfer_pairs": "neighbors", "bin_triangles": "neighbors"}
+KERNELS = STEP_KERNELS + tuple(MODULE_KERNELS)
 
 
 def save_inputs(path, seen):
@@ -44,7 +57,14 @@ def save_inputs(path, seen):
     out = {}
     for name, (_k, args) in seen.items():
         for i, a in enumerate(args):
-            tag = "a" if isinstance(a, np.ndarray) else type(a).__name__
+            if isinstance(a, np.ndarray):
+                tag = "a"
+            elif isinstance(a, (bool, np.bool_)):
+                tag = "bool"
+            elif isinstance(a, (int, np.integer)):
+                tag = "int"
+            else:
+                tag = "float"
             out[f"{name}|{i}|{tag}"] = np.asarray(a)
     np.savez(path, **out)
 
@@ -63,28 +83,83 @@ def load_inputs(path):
     return {n: [d[i] for i in range(len(d))] for n, d in got.items()}
 
 
-def child(kernels, threads, spinup, calls, out_npz, inputs):
-    import numba
+def _copy(args):
+    return [a.copy() if isinstance(a, np.ndarray) else a for a in args]
 
-    from ricedem import Simulation
+
+def record_calls(sim, kernels):
+    """{name: (dispatcher, copied arguments)} of one call of each kernel asked for: the step
+    kernels through kernels.call, the others through their module's attribute."""
+    import importlib
+
     from ricedem.engine import kernels as K
-    from ricedem.scene import load_scene
-
-    sim = Simulation(load_scene("vertical-mill", fidelity="warm-fast"), threads=threads)
-    sim.step(spinup)
     seen = {}
     plain = K.call
 
     def record(kernel, nflags, *args):
         name = kernel.py_func.__name__
         if name not in seen:
-            seen[name] = (kernel, [a.copy() if isinstance(a, np.ndarray) else a for a in args])
+            seen[name] = (kernel, _copy(args))
         return plain(kernel, nflags, *args)
 
+    def recorder(name, fn):
+        def wrapped(*args):
+            if name not in seen:
+                seen[name] = (fn, _copy(args))
+            return fn(*args)
+        return wrapped
+
+    wrapped = []
+    for name in kernels:
+        if name in MODULE_KERNELS:
+            mod = importlib.import_module(f"ricedem.engine.{MODULE_KERNELS[name]}")
+            wrapped.append((mod, name, getattr(mod, name)))
+            setattr(mod, name, recorder(name, getattr(mod, name)))
     K.call = record
-    sim.step(1)
-    K.call = plain
-    numba.set_num_threads(threads)
+    try:
+        for _ in range(80):
+            sim.step(1)
+            if all(n in seen for n in kernels):
+                break
+    finally:
+        K.call = plain
+        for mod, name, fn in wrapped:
+            setattr(mod, name, fn)
+    missing = [n for n in kernels if n not in seen]
+    if missing:
+        raise RuntimeError(f"bench_kernel_ab: not called in 80 steps: {', '.join(missing)}")
+    return seen
+
+
+def time_calls(entry, work, threads, calls, flush):
+    """{thread count: [ms per call] x 7}, the counts taken in turn in each round."""
+    import numba
+    sink = np.zeros(8 << 20) if flush else None         # 64 MB
+    per = {t: [] for t in threads}
+    for _ in range(7):
+        for t in threads:
+            numba.set_num_threads(t)
+            spent = 0.0
+            for _ in range(calls):
+                if flush:
+                    sink += 1.0
+                t0 = time.perf_counter()
+                entry(*work)
+                spent += time.perf_counter() - t0
+            per[t].append(spent / calls * 1e3)
+    return per
+
+
+def child(kernels, threads, spinup, calls, out_npz, inputs, flush=False):
+    import numba
+
+    from ricedem import Simulation
+    from ricedem.scene import load_scene
+
+    sim = Simulation(load_scene("vertical-mill", fidelity="warm-fast"), threads=max(threads))
+    sim.step(spinup)
+    seen = record_calls(sim, kernels)
+    numba.set_num_threads(max(threads))
     given = {}
     if inputs and Path(inputs).exists():
         given = load_inputs(inputs)
@@ -98,7 +173,8 @@ def child(kernels, threads, spinup, calls, out_npz, inputs):
         if shared:                       # the first tree's state, where the signatures agree
             args = given[name]
         fresh = numba.njit(**dict(kernel.targetoptions, cache=False))(kernel.py_func)
-        work = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+        work = _copy(args)
+        numba.set_num_threads(max(threads))
         t0 = time.perf_counter()
         fresh(*work)
         compile_s = time.perf_counter() - t0
@@ -106,14 +182,10 @@ def child(kernels, threads, spinup, calls, out_npz, inputs):
             if isinstance(a, np.ndarray) and a.size:
                 arrays[f"{name}.{i}"] = a
         entry = next(iter(fresh.overloads.values())).entry_point
-        per_call = []
-        for _ in range(7):
-            t0 = time.perf_counter()
-            for _ in range(calls):
-                entry(*work)
-            per_call.append((time.perf_counter() - t0) / calls * 1e3)
-        rows[name] = {"compile_s": compile_s, "ms_per_call": float(np.median(per_call)),
-                      "ms_min": float(min(per_call)), "ms_max": float(max(per_call)), "shared_inputs": shared}
+        per = time_calls(entry, work, threads, calls, flush)
+        rows[name] = {"compile_s": compile_s, "shared_inputs": shared,
+                      "by_threads": {str(t): {"ms_per_call": float(np.median(v)), "ms_min": float(min(v)),
+                                              "ms_max": float(max(v))} for t, v in per.items()}}
     np.savez(out_npz, **arrays)
     return rows
 
@@ -134,8 +206,9 @@ def compare(a_npz, b_npz):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trees", nargs="+", required=True, help="source trees (checkouts) to compare")
-    ap.add_argument("--kernels", nargs="+", default=["first_half", "sphere_forces"], choices=KERNELS)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--kernels", nargs="+", default=["first_half", "sphere_forces"], choices=KERNELS + ("all",))
+    ap.add_argument("--threads", type=int, nargs="+", default=[2])
+    ap.add_argument("--flush", action="store_true", help="a 64 MB write before every timed call")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--spinup", type=int, default=200)
     ap.add_argument("--calls", type=int, default=50)
@@ -143,8 +216,10 @@ def main(argv=None):
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--inputs", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if "all" in a.kernels:
+        a.kernels = list(KERNELS)
     if a.child:
-        print(json.dumps(child(a.kernels, a.threads, a.spinup, a.calls, a.child, a.inputs)))
+        print(json.dumps(child(a.kernels, a.threads, a.spinup, a.calls, a.child, a.inputs, a.flush)))
         return 0
     trees = [str(Path(t).resolve()) for t in a.trees]
     for t in trees:
@@ -156,9 +231,11 @@ def main(argv=None):
         for k, tree in enumerate(trees):
             npz = tmp / f"out{k}_{rep}.npz"
             env = dict(os.environ, PYTHONPATH=tree, NUMBA_CACHE_DIR=str(tmp / f"cache{k}"))
-            cmd = [sys.executable, str(Path(__file__).resolve()), "--child", str(npz), "--threads", str(a.threads),
-                   "--spinup", str(a.spinup), "--calls", str(a.calls), "--kernels", *a.kernels, "--trees", tree,
-                   "--inputs", str(tmp / "inputs.npz")]
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--child", str(npz),
+                   "--threads", *map(str, a.threads), "--spinup", str(a.spinup), "--calls", str(a.calls),
+                   "--kernels", *a.kernels, "--trees", tree, "--inputs", str(tmp / "inputs.npz")]
+            if a.flush:
+                cmd.append("--flush")
             p = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
             if p.returncode != 0:
                 sys.exit(f"bench_kernel_ab: the child for {tree} failed:\n{p.stderr[-2000:]}")
@@ -168,18 +245,25 @@ def main(argv=None):
         shared = all(r["kernels"][n]["shared_inputs"] for r in results if r["tree"] == trees[k] for n in a.kernels)
         same[trees[k]] = compare(tmp / "out0_0.npz", tmp / f"out{k}_0.npz") + (
             "" if shared else " (from its own state: the kernels' arguments differ)")
-    print(f"mill warm-fast kernels, {a.threads} thread(s), {a.calls} calls x 7 per figure; CPU {cpu_name()}")
-    print(f"{'kernel':14s} {'tree':40s} {'repeat':>6s} {'compile s':>10s} {'ms/call':>9s} {'min-max':>15s}")
+    cache = "a 64 MB write before each call" if a.flush else "calls back to back"
+    print(f"mill warm-fast kernels, thread counts {' '.join(map(str, a.threads))} in turn, {a.calls} calls x 7 "
+          f"per figure, {cache}; CPU {cpu_name()}")
+    first = str(a.threads[0])
+    print(f"{'kernel':16s} {'tree':32s} {'repeat':>6s} {'compile s':>10s} {'threads':>7s} {'ms/call':>9s} "
+          f"{'min-max':>15s} {'x ' + first + 'T':>6s}")
     for name in a.kernels:
         for r in results:
             v = r["kernels"][name]
-            print(f"{name:14s} {r['tree'][-40:]:40s} {r['repeat']:6d} {v['compile_s']:10.2f} {v['ms_per_call']:9.3f} "
-                  f"{v['ms_min']:7.3f}-{v['ms_max']:.3f}")
+            base = v["by_threads"][first]["ms_per_call"]
+            for t in a.threads:
+                w = v["by_threads"][str(t)]
+                print(f"{name:16s} {r['tree'][-32:]:32s} {r['repeat']:6d} {v['compile_s']:10.2f} {t:7d} "
+                      f"{w['ms_per_call']:9.3f} {w['ms_min']:7.3f}-{w['ms_max']:.3f} {base / w['ms_per_call']:6.2f}")
     for t, verdict in same.items():
         print(f"outputs of {t} against {trees[0]}: {verdict}")
     if a.json:
-        Path(a.json).write_text(json.dumps({"cpu": cpu_name(), "threads": a.threads, "runs": results,
-                                            "same_outputs": same}, indent=2))
+        Path(a.json).write_text(json.dumps({"cpu": cpu_name(), "threads": a.threads, "flush": a.flush,
+                                            "runs": results, "same_outputs": same}, indent=2))
     return 0
 
 
