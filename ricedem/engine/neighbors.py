@@ -145,13 +145,11 @@ def compact_rows(buf, counts, start, rows, cols):
             cols[k + m] = buf[i, m]
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def compact_rows2(buf_a, buf_b, counts, start, out_a, out_b):
-    """Two CSR columns (wall, element) from fixed-width scratch rows. Serial: the mill's
-    13 700 wall candidates take 0.08 ms, less than a parallel loop (0.09 ms), which took
-    0.45 s to compile instead of 0.14."""
+    """Two parallel CSR columns (wall, element) from fixed-width scratch rows."""
     S = counts.shape[0]
-    for i in range(S):
+    for i in prange(S):
         k = start[i]
         for m in range(counts[i]):
             out_a[k + m] = buf_a[i, m]
@@ -304,16 +302,15 @@ def transfer_pairs(old_pstart, old_pj, old_hist, old_touch, pstart, pj, hist, to
                         break
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def bin_triangles(tri_v, tids, lo, inv_h, nx, ny, nz, margin):
     """Cell -> triangle lists for the triangles `tids`; each goes to every cell its AABB
-    (+margin) touches; within a cell the triangles keep the order of `tids`. Serial: a version
-    parallel over z-layers of cells took as long for the mill's 1292 moving triangles (0.46 ms)
-    and 3.0 s to compile instead of 1.1 (docs/performance.md, "Compilation")."""
+    (+margin) touches. Parallel over z-layers of cells (a layer's cells are written by one
+    thread only); within a cell the triangles keep the order of `tids`."""
     T = tids.shape[0]
     C = nx * ny * nz
     rng = np.empty((T, 6), np.int64)
-    for q in range(T):
+    for q in prange(T):
         t = tids[q]
         for d in range(3):
             mn = min(tri_v[t, 0, d], tri_v[t, 1, d], tri_v[t, 2, d]) - margin
@@ -323,22 +320,38 @@ def bin_triangles(tri_v, tids, lo, inv_h, nx, ny, nz, margin):
             b = int(math.floor((mx - lo[d]) * inv_h))
             rng[q, 2 * d] = min(max(a, 0), n - 1)
             rng[q, 2 * d + 1] = min(max(b, 0), n - 1)
-    count = np.zeros(C + 1, np.int64)
+    # triangles listed per z-layer (counting sort by layer, serial but O(T x layers spanned))
+    lc = np.zeros(nz + 1, np.int64)
     for q in range(T):
         for iz in range(rng[q, 4], rng[q, 5] + 1):
+            lc[iz + 1] += 1
+    for iz in range(nz):
+        lc[iz + 1] += lc[iz]
+    lf = lc[:nz].copy()
+    lt = np.empty(lc[nz], np.int64)
+    for q in range(T):
+        for iz in range(rng[q, 4], rng[q, 5] + 1):
+            lt[lf[iz]] = q
+            lf[iz] += 1
+    count = np.zeros(C + 1, np.int64)
+    for iz in prange(nz):
+        for m in range(lc[iz], lc[iz + 1]):
+            q = lt[m]
             for iy in range(rng[q, 2], rng[q, 3] + 1):
                 for ix in range(rng[q, 0], rng[q, 1] + 1):
                     count[(iz * ny + iy) * nx + ix + 1] += 1
     for c in range(C):
         count[c + 1] += count[c]
     lst = np.empty(count[C], np.int64)
-    fill = count[:C].copy()
-    for q in range(T):
-        t = tids[q]
-        for iz in range(rng[q, 4], rng[q, 5] + 1):
+    for iz in prange(nz):
+        base = iz * ny * nx
+        fill = count[base:base + ny * nx].copy()
+        for m in range(lc[iz], lc[iz + 1]):
+            q = lt[m]
+            t = tids[q]
             for iy in range(rng[q, 2], rng[q, 3] + 1):
                 for ix in range(rng[q, 0], rng[q, 1] + 1):
-                    c = (iz * ny + iy) * nx + ix
+                    c = iy * nx + ix
                     lst[fill[c]] = t
                     fill[c] += 1
     return count, lst
