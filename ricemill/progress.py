@@ -89,6 +89,16 @@ class LineProgress:
         self.close()
 
 
+def exclude_time(bar, seconds: float) -> None:
+    """Leave `seconds` just spent (a pause: compiling, waiting) out of the bar's elapsed time,
+    rate and ETA, on a tqdm bar as on a :class:`LineProgress`."""
+    if isinstance(bar, LineProgress):
+        bar.t0 += seconds
+    elif hasattr(bar, "start_t") and hasattr(bar, "last_print_t"):   # tqdm's clock and last refresh
+        bar.start_t += seconds
+        bar.last_print_t += seconds
+
+
 def make_progress(total: int | None, *, desc: str = "", unit: str = "it", every: float = 10.0, stream=None):
     """A tqdm bar if ``stream`` (default stderr) is a terminal, else a :class:`LineProgress`."""
     stream = stream if stream is not None else sys.stderr

@@ -12,6 +12,7 @@ import time
 
 import numba
 import numpy as np
+from numba.core import event as nb_event
 
 from ..contact.effects import KernelFlags
 from ..contact.params import pair_table
@@ -27,6 +28,9 @@ from .views import ContactSample, Spheres, State, contact_sample
 from .walls import WallInfo, build_walls, update_walls
 
 __all__ = ["Simulation", "ContactSample", "WallInfo", "scene_template"]
+
+
+COMPILE_NOTE_S = 0.5     # a step that compiled this long is left out of the bar's rate and ETA
 
 
 class Simulation(EngineState):
@@ -49,7 +53,11 @@ class Simulation(EngineState):
         self.on_leave = sim["on_leave"]
         self.sort_every = int(sim.get("sort_every") or 0)
         self.callbacks = []
-        self.wall_clock = 0.0
+        self.wall_clock = 0.0       # seconds in run(), this process
+        self.compile_clock = 0.0    # of them compiling kernels, loading them from Numba's cache, or
+                                    # waiting for the compile helper (summary.json compile_s)
+        self.steps_run = 0          # steps run by run() in this process (a resumed run's are fewer)
+        self.helper_wait = 0.0      # seconds waited for the compile helper
         self.pool = Pool()
         # materials and the per-pair table of contact constants
         self.materials = [m["name"] for m in d["materials"]]
@@ -200,7 +208,9 @@ class Simulation(EngineState):
         if self.compile_helper is not None:
             if self.skin_test == "touch":
                 lists.compile_touch(self)       # while the helper compiles the force kernels
+            t0 = time.perf_counter()
             self.compile_helper.wait()
+            self.helper_wait += time.perf_counter() - t0
             self.compile_helper = None
         pshare, wshare = self.share_factors() if fl.share else (self.no_share, self.no_share)
         K.call(K.pair_forces, 5, fl.tang, fl.cap, fl.roll, fl.wear, fl.share, self.cbound,
@@ -295,7 +305,7 @@ class Simulation(EngineState):
         sample_every = max(1, int(sample_every))
         bar = None
         if progress:
-            from .progress import make_progress
+            from .progress import exclude_time, make_progress
             bar = make_progress(nsteps)       # a bar on a terminal, plain lines in a log
         ck_steps = int(round(checkpoint_every / self.dt)) if checkpoint_every else 0
         fr_steps = int(round(frame_every / self.dt)) if frame_every else 0
@@ -303,31 +313,46 @@ class Simulation(EngineState):
         t0 = time.perf_counter()
         last_upd = 0
         last_bar = t0
+        # Numba's "numba:compile" events (a compilation, or a load from its on-disk cache), the
+        # outermost of nested ones timed; with the waits for the compile helper
+        clock = nb_event.TimingListener()
+        wait0 = self.helper_wait
+        compiled = 0.0              # of this run, as far as the bar has been told
         try:
-            for k in range(nsteps):
-                self._step()
-                if self.scene.data["factories"] and self.step_count % 20 == 0:
-                    insert_due(self, self.scene.data, self.templates, self.scene.fname)
-                for fn, every in self.callbacks:
-                    if self.step_count % every == 0:
-                        fn(self)
-                if observers and self.step_count % sample_every == 0:
-                    c = self.contacts()
-                    for ob in observers:
-                        ob.on_sample(self, c)
-                if fr_steps and on_frame and self.step_count % fr_steps == 0:
-                    on_frame(self)
-                if ck_steps and on_checkpoint and self.step_count % ck_steps == 0:
-                    on_checkpoint(self)
-                if bar is not None and (k == nsteps - 1 or (k & 63) == 0
-                                        and time.perf_counter() - last_bar > 0.5):
-                    last_bar = time.perf_counter()
-                    el = last_bar - t0
-                    bar.set_postfix_str(f"t={self.t:.4g}s {self.n_active * (k + 1) / max(el, 1e-9):.3g} particle-steps/s")
-                    bar.update(k + 1 - last_upd)
-                    last_upd = k + 1
+            with nb_event.install_listener("numba:compile", clock):
+                for k in range(nsteps):
+                    self._step()
+                    self.steps_run += 1
+                    if self.scene.data["factories"] and self.step_count % 20 == 0:
+                        insert_due(self, self.scene.data, self.templates, self.scene.fname)
+                    for fn, every in self.callbacks:
+                        if self.step_count % every == 0:
+                            fn(self)
+                    if observers and self.step_count % sample_every == 0:
+                        c = self.contacts()
+                        for ob in observers:
+                            ob.on_sample(self, c)
+                    if fr_steps and on_frame and self.step_count % fr_steps == 0:
+                        on_frame(self)
+                    if ck_steps and on_checkpoint and self.step_count % ck_steps == 0:
+                        on_checkpoint(self)
+                    if bar is not None:
+                        now_compiled = (clock.duration if clock.done else 0.0) + self.helper_wait - wait0
+                        if now_compiled - compiled > COMPILE_NOTE_S:     # this step compiled kernels
+                            exclude_time(bar, now_compiled - compiled)
+                            bar.write(f"ricedem: {now_compiled:.1f} s compiling kernels so far (once per "
+                                      "effect set with an empty Numba cache); the rate and ETA leave it out")
+                            compiled = now_compiled
+                        if k == nsteps - 1 or (k & 63) == 0 and time.perf_counter() - last_bar > 0.5:
+                            last_bar = time.perf_counter()
+                            el = max(last_bar - t0 - compiled, 1e-9)
+                            bar.set_postfix_str(f"t={self.t:.4g}s {self.n_active * (k + 1) / el:.3g} "
+                                                "particle-steps/s")
+                            bar.update(k + 1 - last_upd)
+                            last_upd = k + 1
         finally:
             self.wall_clock += time.perf_counter() - t0
+            self.compile_clock += (clock.duration if clock.done else 0.0) + self.helper_wait - wait0
             if bar is not None:
                 bar.close()
         for ob in observers:

@@ -7,11 +7,16 @@ from ricemill.version import package_version
 def run_summary(sim) -> dict:
     """Scene, time step, steps, simulated and wall time, throughput, sizes, effects, Rayleigh
     ratio, list rebuilds and the rule that called them (docs/engine_api.md), contacts and
-    threads of a Simulation."""
-    pss = sim.n_active * sim.step_count / sim.wall_clock if sim.wall_clock > 0 else 0.0
+    threads of a Simulation. `wall_s` and the throughputs are this process's: a resumed run
+    counts the steps it ran itself. `compile_s`: the part of `wall_s` spent compiling kernels,
+    loading them from Numba's cache or waiting for the compile helper."""
+    wall, comp = sim.wall_clock, min(sim.compile_clock, sim.wall_clock)
+    pss = sim.n_active * sim.steps_run / wall if wall > 0 else 0.0
+    pss_run = sim.n_active * sim.steps_run / (wall - comp) if wall > comp else 0.0
     return {"format_version": 1, "ricemill_version": package_version(), "scene": sim.scene.name,
             "dt": sim.dt, "steps": sim.step_count, "simulated_s": sim.t,
-            "wall_s": sim.wall_clock, "particle_steps_per_s": pss,
+            "wall_s": wall, "compile_s": comp, "particle_steps_per_s": pss,
+            "particle_steps_per_s_without_compile": pss_run,
             "n_particles": sim.n_active, "n_spheres": sim.n_spheres_active,
             "effects": sim.effects, "rayleigh_time_s": sim.t_rayleigh,
             "dt_over_rayleigh": sim.dt / sim.t_rayleigh, "neighbour_rebuilds": sim.n_rebuilds,
