@@ -66,6 +66,12 @@ class LineProgress:
     def write(self, msg: str) -> None:
         print(msg, file=self.stream, flush=True)
 
+    def exclude(self, seconds: float) -> None:
+        """Leave `seconds` just spent out of the elapsed time and the ETA; the next line comes
+        `every` seconds of the rest after the last one."""
+        self.t0 += seconds
+        self._last += seconds
+
     def _line(self, now: float) -> None:
         el = now - self.t0
         if self.total:
@@ -93,7 +99,7 @@ def exclude_time(bar, seconds: float) -> None:
     """Leave `seconds` just spent (a pause: compiling, waiting) out of the bar's elapsed time,
     rate and ETA, on a tqdm bar as on a :class:`LineProgress`."""
     if isinstance(bar, LineProgress):
-        bar.t0 += seconds
+        bar.exclude(seconds)
     elif hasattr(bar, "start_t") and hasattr(bar, "last_print_t"):   # tqdm's clock and last refresh
         bar.start_t += seconds
         bar.last_print_t += seconds

@@ -81,13 +81,22 @@ def test_the_eta_of_a_plain_progress_line_leaves_the_compilation_out():
     now = [0.0]
     out = io.StringIO()
     bar = LineProgress(100, desc="ricedem", unit="steps", every=0.0, stream=out, clock=lambda: now[0])
-    now[0] = 30.0                         # the first step: 30 s of compiling
-    bar.update(1)
+    now[0] = 30.0                         # the first step: 29.9 s of compiling
     exclude_time(bar, 29.9)
+    bar.update(1)
     now[0] = 30.9                         # nine more steps in 0.9 s: 10 in 1.0 s of stepping
     bar.update(9)
     last = out.getvalue().strip().splitlines()[-1]
     assert "10/100 steps, 1 s elapsed, ETA 9 s" in last, last
+    slow = LineProgress(100, unit="steps", every=10.0, stream=out, clock=lambda: now[0])
+    n_lines = len(out.getvalue().splitlines())
+    now[0] += 30.0                        # 30 s of compiling, then a step: no line yet
+    exclude_time(slow, 30.0)
+    slow.update(1)
+    assert len(out.getvalue().splitlines()) == n_lines
+    now[0] += 10.0                        # 10 s of stepping: the next line
+    slow.update(1)
+    assert len(out.getvalue().splitlines()) == n_lines + 1
 
 
 def test_a_tqdm_bar_leaves_the_compilation_out():
