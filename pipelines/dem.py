@@ -43,6 +43,7 @@ KNOWN_PURPOSES = {"paper": "reference", "warm": "numbers", "warm-fast": "numbers
                   "quick": "trends", "small-hopper": "trends", "smoke": "wiring-check"}
 ASSESSED_PURPOSES = ("reference", "numbers", None)
 _FIX = "pass the --out folder of `ricedem simulate` or `ricedem sweep`"
+COMPILE_SAY_S = 5.0       # a run's cost names its compilation (summary.json compile_s) from this long
 
 
 @dataclass
@@ -92,11 +93,12 @@ class DemRun:
         reached = s.get("steady_state_reached")
         av = s.get("averaging") or {}
         span = (av.get("t_to_s", 0) - av.get("t_from_s", 0)) if av else None
-        wall = s.get("wall_s")
+        wall, comp = s.get("wall_s"), s.get("compile_s")
+        of_it = f", {comp:.0f} s of it compiling kernels" if _num(comp) and comp >= COMPILE_SAY_S else ""
         return (f"fidelity '{fid}' ({purpose}{'; ' + acc if acc else ''}), {s.get('n_particles')} grains, "
                 f"{_g(s.get('simulated_s'))} s simulated, steady state from {_g(steady)} s"
                 f"{' (NOT reached)' if reached is False else ''}, averaged over {_g(span)} s, "
-                f"{s.get('rpm'):g} rpm, cost {_wall(wall)} on {s.get('threads', '?')} thread(s)")
+                f"{s.get('rpm'):g} rpm, cost {_wall(wall)}{of_it} on {s.get('threads', '?')} thread(s)")
 
     @property
     def rpm(self) -> float:

@@ -72,3 +72,20 @@ def test_cache_key_has_version_and_scene(tmp_path):
     assert p.parent == tmp_path / "dem"
     assert p.name.startswith(f"vertical-mill-warm-fast-v{dem.ricemill_version()}-")
     assert dem.cache_dir_for(tmp_path, fidelity=None).name.startswith("vertical-mill-v")
+
+
+@pytest.mark.parametrize("compile_s, said", [(36.2, ", 36 s of it compiling kernels on"), (1.5, None),
+                                             (None, None)])
+def test_a_runs_cost_names_its_compilation(tmp_path, compile_s, said):
+    folder = S.write_dem_run(tmp_path / "r")
+    p = folder / "summary.json"
+    s = json.loads(p.read_text())
+    s["wall_s"] = 147.4
+    if compile_s is not None:
+        s["compile_s"] = compile_s
+    p.write_text(json.dumps(s))
+    line = dem.load_dem([folder]).nearest(1400).describe()
+    if said:
+        assert f"cost 147 s wall (2.5 min){said}" in line, line
+    else:
+        assert "compiling" not in line and "cost 147 s wall (2.5 min) on" in line, line
