@@ -28,7 +28,8 @@ for; the child steps until each was called once (at most 80 steps). With several
 the child times each kernel at each count in turn (seven rounds), in the one thread pool, and
 the table gives each count's time against the first's (the kernel alone, on inputs it has just
 read: compare with its scaling inside a step, `bench_mill_step.py`). --flush writes a 64 MB
-array before every timed call (not timed), so that each call starts from a cold cache.
+array from the main thread before every timed call (not timed): the shared L3 and that core's
+L2 are then cold for the kernel's data, the other core's L2 not.
 """
 from __future__ import annotations
 
@@ -180,7 +181,7 @@ def child(kernels, threads, spinup, calls, out_npz, inputs, flush=False):
         compile_s = time.perf_counter() - t0
         for i, a in enumerate(work):
             if isinstance(a, np.ndarray) and a.size:
-                arrays[f"{name}.{i}"] = a
+                arrays[f"{name}.{i}"] = a.copy()      # after the one call, not after the timed ones
         entry = next(iter(fresh.overloads.values())).entry_point
         per = time_calls(entry, work, threads, calls, flush)
         rows[name] = {"compile_s": compile_s, "shared_inputs": shared,
@@ -208,7 +209,7 @@ def main(argv=None):
     ap.add_argument("--trees", nargs="+", required=True, help="source trees (checkouts) to compare")
     ap.add_argument("--kernels", nargs="+", default=["first_half", "sphere_forces"], choices=KERNELS + ("all",))
     ap.add_argument("--threads", type=int, nargs="+", default=[2])
-    ap.add_argument("--flush", action="store_true", help="a 64 MB write before every timed call")
+    ap.add_argument("--flush", action="store_true", help="a 64 MB write (main thread) before every timed call")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--spinup", type=int, default=200)
     ap.add_argument("--calls", type=int, default=50)

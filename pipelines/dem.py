@@ -43,7 +43,6 @@ KNOWN_PURPOSES = {"paper": "reference", "warm": "numbers", "warm-fast": "numbers
                   "quick": "trends", "small-hopper": "trends", "smoke": "wiring-check"}
 ASSESSED_PURPOSES = ("reference", "numbers", None)
 _FIX = "pass the --out folder of `ricedem simulate` or `ricedem sweep`"
-COMPILE_SAY_S = 5.0       # a run's cost names its compilation (summary.json compile_s) from this long
 
 
 @dataclass
@@ -94,7 +93,7 @@ class DemRun:
         av = s.get("averaging") or {}
         span = (av.get("t_to_s", 0) - av.get("t_from_s", 0)) if av else None
         wall, comp = s.get("wall_s"), s.get("compile_s")
-        of_it = f", {comp:.0f} s of it compiling kernels" if _num(comp) and comp >= COMPILE_SAY_S else ""
+        of_it = f", {comp:.0f} s of it compiling kernels" if _num(comp) and comp >= contract.COMPILE_SAY_S else ""
         return (f"fidelity '{fid}' ({purpose}{'; ' + acc if acc else ''}), {s.get('n_particles')} grains, "
                 f"{_g(s.get('simulated_s'))} s simulated, steady state from {_g(steady)} s"
                 f"{' (NOT reached)' if reached is False else ''}, averaged over {_g(span)} s, "

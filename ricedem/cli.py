@@ -14,8 +14,6 @@ import sys
 
 import click
 
-COMPILE_SAY_S = 5.0     # the closing line names the compilation when it took this long
-
 
 @click.group()
 def main():
@@ -77,12 +75,15 @@ def simulate(scene, rpm, out, duration, sets, fidelity, resume, vtk_every, check
         _fail(f"{exc} -- last good state written to {out}/last_good_particles.csv", 4)
     except OSError as exc:
         _fail(f"{exc.filename or ''}: {exc.strerror}", 2)
+    from .contract import COMPILE_SAY_S
     comp = summ.get("compile_s", 0.0)
-    how = (f"{summ['wall_s']:.1f} s, {comp:.1f} s of it compiling kernels "
-           f"({summ['particle_steps_per_s']:.3g} particle-steps/s, "
-           f"{summ['particle_steps_per_s_without_compile']:.3g} without the compiling)"
-           if comp >= COMPILE_SAY_S else
-           f"{summ['wall_s']:.1f} s ({summ['particle_steps_per_s']:.3g} particle-steps/s)")
+    bare = summ.get("particle_steps_per_s_without_compile")
+    rate = f"{summ['particle_steps_per_s']:.3g} particle-steps/s"
+    if comp >= COMPILE_SAY_S:
+        rate += f", {bare:.3g} without the compiling" if bare else ""
+        how = f"{summ['wall_s']:.1f} s, {comp:.1f} s of it compiling kernels ({rate})"
+    else:
+        how = f"{summ['wall_s']:.1f} s ({rate})"
     click.echo(f"ricedem: {summ['steps']} steps, {summ['simulated_s']:.4g} s simulated in {how}; "
                f"results in {out}", err=True)
 

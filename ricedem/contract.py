@@ -25,6 +25,7 @@ OPTIONAL_FILES = {
 }
 
 SUMMARY_FORMAT_VERSION = 1
+COMPILE_SAY_S = 5.0      # a run's closing line and its report line name `compile_s` from this long
 # summary.json keys of a mill run
 RATE = "abrasion_rate_g_s"                   # {"total", "pp", "pr", "ps"} g/s
 RATE_ERR = "abrasion_rate_err_g_s"           # one standard error (block averages), same keys

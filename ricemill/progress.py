@@ -105,6 +105,15 @@ def exclude_time(bar, seconds: float) -> None:
         bar.last_print_t += seconds
 
 
+def say_on(bar, msg: str) -> None:
+    """One line on the bar's own stream, the bar kept intact (tqdm's `write` goes to stdout
+    unless it is told the bar's file)."""
+    if isinstance(bar, LineProgress):
+        bar.write(msg)
+    else:
+        bar.write(msg, file=getattr(bar, "fp", None))
+
+
 def make_progress(total: int | None, *, desc: str = "", unit: str = "it", every: float = 10.0, stream=None):
     """A tqdm bar if ``stream`` (default stderr) is a terminal, else a :class:`LineProgress`."""
     stream = stream if stream is not None else sys.stderr

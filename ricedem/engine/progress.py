@@ -8,10 +8,12 @@ and what the run loop puts after them (simulated time, particle-steps per second
 """
 from __future__ import annotations
 
-from ricemill.progress import LineProgress, exclude_time
+from ricemill.progress import LineProgress, exclude_time, say_on
 from ricemill.progress import make_progress as _shared_progress
 
-__all__ = ["LineProgress", "exclude_time", "make_progress"]
+__all__ = ["LineProgress", "exclude_time", "make_progress", "say"]
+
+say = say_on
 
 
 def make_progress(total: int, stream=None):

@@ -54,8 +54,8 @@ class Simulation(EngineState):
         self.sort_every = int(sim.get("sort_every") or 0)
         self.callbacks = []
         self.wall_clock = 0.0       # seconds in run(), this process
-        self.compile_clock = 0.0    # of them compiling kernels, loading them from Numba's cache, or
-                                    # waiting for the compile helper (summary.json compile_s)
+        self.compile_clock = 0.0    # of them compiling kernels (with loading the flag-specialised
+                                    # ones from Numba's cache) or waiting for the compile helper
         self.steps_run = 0          # steps run by run() in this process (a resumed run's are fewer)
         self.helper_wait = 0.0      # seconds waited for the compile helper
         self.pool = Pool()
@@ -305,7 +305,7 @@ class Simulation(EngineState):
         sample_every = max(1, int(sample_every))
         bar = None
         if progress:
-            from .progress import exclude_time, make_progress
+            from .progress import exclude_time, make_progress, say
             bar = make_progress(nsteps)       # a bar on a terminal, plain lines in a log
         ck_steps = int(round(checkpoint_every / self.dt)) if checkpoint_every else 0
         fr_steps = int(round(frame_every / self.dt)) if frame_every else 0
@@ -313,8 +313,10 @@ class Simulation(EngineState):
         t0 = time.perf_counter()
         last_upd = 0
         last_bar = t0
-        # Numba's "numba:compile" events (a compilation, or a load from its on-disk cache), the
-        # outermost of nested ones timed; with the waits for the compile helper
+        # Numba's "numba:compile" events, the outermost of nested ones timed: a compilation (a
+        # cache miss; for the kernels specialised on literal flags, whose first typing is retried
+        # with the flags inside the event, also their load from the cache: 1.5 s for the mill's
+        # four), plus the waits for the compile helper
         clock = nb_event.TimingListener()
         wait0 = self.helper_wait
         compiled = 0.0              # of this run, as far as the bar has been told
@@ -338,10 +340,10 @@ class Simulation(EngineState):
                         on_checkpoint(self)
                     if bar is not None:
                         now_compiled = (clock.duration if clock.done else 0.0) + self.helper_wait - wait0
-                        if now_compiled - compiled > COMPILE_NOTE_S:     # this step compiled kernels
+                        if now_compiled - compiled > COMPILE_NOTE_S:     # compiled since the last note
                             exclude_time(bar, now_compiled - compiled)
-                            bar.write(f"ricedem: {now_compiled:.1f} s compiling kernels so far (once per "
-                                      "effect set with an empty Numba cache); the rate and ETA leave it out")
+                            say(bar, f"ricedem: {now_compiled:.1f} s compiling kernels so far (once per "
+                                "effect set with an empty Numba cache); the rate and ETA leave it out")
                             compiled = now_compiled
                         if k == nsteps - 1 or (k & 63) == 0 and time.perf_counter() - last_bar > 0.5:
                             last_bar = time.perf_counter()
@@ -351,8 +353,10 @@ class Simulation(EngineState):
                             bar.update(k + 1 - last_upd)
                             last_upd = k + 1
         finally:
-            self.wall_clock += time.perf_counter() - t0
-            self.compile_clock += (clock.duration if clock.done else 0.0) + self.helper_wait - wait0
+            spent = time.perf_counter() - t0
+            self.wall_clock += spent
+            # the listener is process-wide: never more than the run's own time
+            self.compile_clock += min((clock.duration if clock.done else 0.0) + self.helper_wait - wait0, spent)
             if bar is not None:
                 bar.close()
         for ob in observers:

@@ -8,11 +8,12 @@ def run_summary(sim) -> dict:
     """Scene, time step, steps, simulated and wall time, throughput, sizes, effects, Rayleigh
     ratio, list rebuilds and the rule that called them (docs/engine_api.md), contacts and
     threads of a Simulation. `wall_s` and the throughputs are this process's: a resumed run
-    counts the steps it ran itself. `compile_s`: the part of `wall_s` spent compiling kernels,
-    loading them from Numba's cache or waiting for the compile helper."""
+    counts the steps it ran itself. `compile_s`: the part of `wall_s` spent compiling kernels
+    (with loading the flag-specialised step kernels from Numba's cache) or waiting for the
+    compile helper; `particle_steps_per_s_without_compile` None when it was all of it."""
     wall, comp = sim.wall_clock, min(sim.compile_clock, sim.wall_clock)
     pss = sim.n_active * sim.steps_run / wall if wall > 0 else 0.0
-    pss_run = sim.n_active * sim.steps_run / (wall - comp) if wall > comp else 0.0
+    pss_run = sim.n_active * sim.steps_run / (wall - comp) if wall > comp else None
     return {"format_version": 1, "ricemill_version": package_version(), "scene": sim.scene.name,
             "dt": sim.dt, "steps": sim.step_count, "simulated_s": sim.t,
             "wall_s": wall, "compile_s": comp, "particle_steps_per_s": pss,

@@ -11,7 +11,7 @@ from ricedem import Simulation
 from ricedem import cli as ricedem_cli
 from ricedem.output.summary import run_summary
 from ricedem.scene import load_scene
-from ricemill.progress import LineProgress, exclude_time
+from ricemill.progress import LineProgress, exclude_time, say_on
 from tests.ricedem.test_scene_load import MIN, write
 
 
@@ -127,6 +127,7 @@ def test_the_closing_line_names_a_long_compilation(tmp_path, monkeypatch, compil
 
 
 def test_the_progress_of_a_run_says_when_it_compiled(tmp_path, capsys, monkeypatch):
+    import ricedem.engine.progress as engine_progress
     import ricedem.engine.simulation as engine_sim
     monkeypatch.setattr(engine_sim, "COMPILE_NOTE_S", 0.0)      # any compilation is noted
     sim = _sim(tmp_path)
@@ -144,8 +145,27 @@ def test_the_progress_of_a_run_says_when_it_compiled(tmp_path, capsys, monkeypat
     sim.add_callback(pause, every=5)
     sim.run(30 * sim.dt, progress=True)
     assert "compiling kernels so far" not in capsys.readouterr().err
+    left_out = []
+    real_exclude = engine_progress.exclude_time
+
+    def exclude(bar, seconds):
+        left_out.append(seconds)
+        real_exclude(bar, seconds)
+
+    monkeypatch.setattr(engine_progress, "exclude_time", exclude)
     state["compile"] = True
     sim.run(30 * sim.dt, progress=True)
-    err = capsys.readouterr().err
+    out = capsys.readouterr()
     assert "s compiling kernels so far (once per effect set with an empty Numba cache); the rate and ETA " \
-           "leave it out" in err, err
+           "leave it out" in out.err, out.err
+    assert "compiling" not in out.out      # on the bar's stream only
+    assert len(left_out) == 1 and 0.0 < left_out[0] <= sim.compile_clock
+
+
+def test_the_note_goes_to_a_tqdm_bars_own_stream(capsys):
+    from tqdm import tqdm
+    stream = io.StringIO()
+    bar = tqdm(total=10, file=stream)
+    say_on(bar, "ricedem: 30.0 s compiling kernels so far")
+    bar.close()
+    assert "30.0 s compiling" in stream.getvalue() and "compiling" not in capsys.readouterr().out
