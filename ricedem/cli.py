@@ -84,8 +84,9 @@ def simulate(scene, rpm, out, duration, sets, fidelity, resume, vtk_every, check
         how = f"{summ['wall_s']:.1f} s, {comp:.1f} s of it compiling kernels ({rate})"
     else:
         how = f"{summ['wall_s']:.1f} s ({rate})"
-    click.echo(f"ricedem: {summ['steps']} steps, {summ['simulated_s']:.4g} s simulated in {how}; "
-               f"results in {out}", err=True)
+    ran = summ.get("steps_run", summ["steps"])
+    steps = f"{summ['steps']} steps" + (f" ({ran} of them in this run)" if ran != summ["steps"] else "")
+    click.echo(f"ricedem: {steps}, {summ['simulated_s']:.4g} s simulated in {how}; results in {out}", err=True)
 
 
 @main.command()

@@ -15,7 +15,7 @@ def run_summary(sim) -> dict:
     pss = sim.n_active * sim.steps_run / wall if wall > 0 else 0.0
     pss_run = sim.n_active * sim.steps_run / (wall - comp) if wall > comp else None
     return {"format_version": 1, "ricemill_version": package_version(), "scene": sim.scene.name,
-            "dt": sim.dt, "steps": sim.step_count, "simulated_s": sim.t,
+            "dt": sim.dt, "steps": sim.step_count, "steps_run": sim.steps_run, "simulated_s": sim.t,
             "wall_s": wall, "compile_s": comp, "particle_steps_per_s": pss,
             "particle_steps_per_s_without_compile": pss_run,
             "n_particles": sim.n_active, "n_spheres": sim.n_spheres_active,

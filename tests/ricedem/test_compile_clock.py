@@ -73,7 +73,7 @@ def test_a_resumed_run_divides_its_own_steps_by_its_own_time(tmp_path):
     sim.step_count = 100_000              # as restored from a checkpoint
     sim.run(40 * sim.dt)
     s = run_summary(sim)
-    assert sim.steps_run == 40 and s["steps"] == 100_040
+    assert sim.steps_run == 40 and s["steps"] == 100_040 and s["steps_run"] == 40
     assert s["particle_steps_per_s"] == pytest.approx(sim.n_active * 40 / sim.wall_clock)
 
 

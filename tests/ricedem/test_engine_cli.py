@@ -52,6 +52,9 @@ def test_resume_continues_from_checkpoint(tmp_path):
     assert r.exit_code == 0
     r = CliRunner().invoke(main, ["simulate", sc, "--out", str(b), "--duration", "0.008", "--resume"] + args)
     assert r.exit_code == 0, r.output
+    s = json.loads((b / "summary.json").read_text())
+    assert s["steps"] == 4000 and 0 < s["steps_run"] < 4000          # resumed from a checkpoint
+    assert f"4000 steps ({s['steps_run']} of them in this run)" in r.output
     assert (a / "particles_final.csv").read_text() == (b / "particles_final.csv").read_text()
 
 
