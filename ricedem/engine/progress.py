@@ -11,9 +11,7 @@ from __future__ import annotations
 from ricemill.progress import LineProgress, exclude_time, say_on
 from ricemill.progress import make_progress as _shared_progress
 
-__all__ = ["LineProgress", "exclude_time", "make_progress", "say"]
-
-say = say_on
+__all__ = ["LineProgress", "exclude_time", "make_progress", "say_on"]
 
 
 def make_progress(total: int, stream=None):

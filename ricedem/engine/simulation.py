@@ -305,7 +305,7 @@ class Simulation(EngineState):
         sample_every = max(1, int(sample_every))
         bar = None
         if progress:
-            from .progress import exclude_time, make_progress, say
+            from .progress import exclude_time, make_progress, say_on
             bar = make_progress(nsteps)       # a bar on a terminal, plain lines in a log
         ck_steps = int(round(checkpoint_every / self.dt)) if checkpoint_every else 0
         fr_steps = int(round(frame_every / self.dt)) if frame_every else 0
@@ -319,6 +319,10 @@ class Simulation(EngineState):
         # four), plus the waits for the compile helper
         clock = nb_event.TimingListener()
         wait0 = self.helper_wait
+
+        def compiled_so_far():      # of this run
+            return (clock.duration if clock.done else 0.0) + self.helper_wait - wait0
+
         compiled = 0.0              # of this run, as far as the bar has been told
         try:
             with nb_event.install_listener("numba:compile", clock):
@@ -339,10 +343,10 @@ class Simulation(EngineState):
                     if ck_steps and on_checkpoint and self.step_count % ck_steps == 0:
                         on_checkpoint(self)
                     if bar is not None:
-                        now_compiled = (clock.duration if clock.done else 0.0) + self.helper_wait - wait0
+                        now_compiled = compiled_so_far()
                         if now_compiled - compiled > COMPILE_NOTE_S:     # compiled since the last note
                             exclude_time(bar, now_compiled - compiled)
-                            say(bar, f"ricedem: {now_compiled:.1f} s compiling kernels so far (once per "
+                            say_on(bar, f"ricedem: {now_compiled:.1f} s compiling kernels so far (once per "
                                 "effect set with an empty Numba cache); the rate and ETA leave it out")
                             compiled = now_compiled
                         if k == nsteps - 1 or (k & 63) == 0 and time.perf_counter() - last_bar > 0.5:
@@ -356,7 +360,7 @@ class Simulation(EngineState):
             spent = time.perf_counter() - t0
             self.wall_clock += spent
             # the listener is process-wide: never more than the run's own time
-            self.compile_clock += min((clock.duration if clock.done else 0.0) + self.helper_wait - wait0, spent)
+            self.compile_clock += min(compiled_so_far(), spent)
             if bar is not None:
                 bar.close()
         for ob in observers:

@@ -11,7 +11,7 @@ def run_summary(sim) -> dict:
     counts the steps it ran itself. `compile_s`: the part of `wall_s` spent compiling kernels
     (with loading the flag-specialised step kernels from Numba's cache) or waiting for the
     compile helper; `particle_steps_per_s_without_compile` None when it was all of it."""
-    wall, comp = sim.wall_clock, min(sim.compile_clock, sim.wall_clock)
+    wall, comp = sim.wall_clock, sim.compile_clock      # run() keeps compile_clock within wall_clock
     pss = sim.n_active * sim.steps_run / wall if wall > 0 else 0.0
     pss_run = sim.n_active * sim.steps_run / (wall - comp) if wall > comp else None
     return {"format_version": 1, "ricemill_version": package_version(), "scene": sim.scene.name,
